@@ -1,0 +1,650 @@
+//! The plugin author's side: a safe [`Operator`] trait, the [`RunContext`]
+//! an operator works through, and the machinery behind
+//! [`export_plugin!`](crate::export_plugin).
+//!
+//! Everything unsafe about the ABI is confined to this module's trampolines:
+//! they check the call, catch panics (a panic must never unwind into the
+//! host, which would abort the process) and turn results into status codes.
+
+use crate::abi::{self, status, RawCall, RawImage, RawStr, RawValue, Status};
+use crate::image::{AnyImage, ImageMut, ImageView, Pixel};
+use crate::schema::{OpSchema, PixelFormat};
+use crate::se::StructuringElement;
+use crate::value::{self, Value};
+use std::ffi::c_void;
+use std::ops::Range;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
+
+/// An image operator.
+///
+/// Implementations are stateless values (configuration comes in through the
+/// parameters of each call), shared by every thread of the host.
+pub trait Operator: Send + Sync + 'static {
+    /// Ports and parameters. Called once when the plugin is loaded.
+    fn schema(&self) -> OpSchema;
+
+    /// Runs the operator once on whole images. Parameters have been validated
+    /// against the schema and defaults filled in.
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError>;
+}
+
+/// Why an operator failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// A parameter value the operator cannot use.
+    InvalidParam,
+    /// An input the operator cannot use.
+    InvalidInput,
+    /// An input format the operator does not support.
+    UnsupportedFormat,
+    /// An allocation failed.
+    OutOfMemory,
+    /// The host asked to stop.
+    Cancelled,
+    /// The operator panicked.
+    Panic,
+    /// A broken invariant.
+    Internal,
+    /// Reading or writing a file failed.
+    Io,
+    /// A limit was exceeded.
+    Limit,
+}
+
+impl ErrorKind {
+    /// The ABI status code.
+    pub fn status(self) -> Status {
+        match self {
+            ErrorKind::InvalidParam => status::INVALID_PARAM,
+            ErrorKind::InvalidInput => status::INVALID_INPUT,
+            ErrorKind::UnsupportedFormat => status::UNSUPPORTED_FORMAT,
+            ErrorKind::OutOfMemory => status::OUT_OF_MEMORY,
+            ErrorKind::Cancelled => status::CANCELLED,
+            ErrorKind::Panic => status::PANIC,
+            ErrorKind::Internal => status::INTERNAL,
+            ErrorKind::Io => status::IO,
+            ErrorKind::Limit => status::LIMIT,
+        }
+    }
+
+    /// The kind of an ABI status code (unknown codes are `Internal`).
+    pub fn from_status(code: Status) -> Self {
+        match code {
+            status::INVALID_PARAM => ErrorKind::InvalidParam,
+            status::INVALID_INPUT => ErrorKind::InvalidInput,
+            status::UNSUPPORTED_FORMAT => ErrorKind::UnsupportedFormat,
+            status::OUT_OF_MEMORY => ErrorKind::OutOfMemory,
+            status::CANCELLED => ErrorKind::Cancelled,
+            status::PANIC => ErrorKind::Panic,
+            status::IO => ErrorKind::Io,
+            status::LIMIT => ErrorKind::Limit,
+            _ => ErrorKind::Internal,
+        }
+    }
+
+    /// A short phrase for messages.
+    pub fn describe(self) -> &'static str {
+        match self {
+            ErrorKind::InvalidParam => "invalid parameter",
+            ErrorKind::InvalidInput => "invalid input",
+            ErrorKind::UnsupportedFormat => "unsupported format",
+            ErrorKind::OutOfMemory => "out of memory",
+            ErrorKind::Cancelled => "cancelled",
+            ErrorKind::Panic => "panicked",
+            ErrorKind::Internal => "internal error",
+            ErrorKind::Io => "i/o error",
+            ErrorKind::Limit => "limit exceeded",
+        }
+    }
+}
+
+/// An operator error: a kind and a message for the user.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OpError {
+    /// What went wrong.
+    pub kind: ErrorKind,
+    /// Says what and, where possible, how to fix it.
+    pub message: String,
+}
+
+impl OpError {
+    /// An error of any kind.
+    pub fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
+        OpError {
+            kind,
+            message: message.into(),
+        }
+    }
+
+    /// A parameter the operator cannot use.
+    pub fn invalid_param(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::InvalidParam, message)
+    }
+
+    /// An input the operator cannot use.
+    pub fn invalid_input(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::InvalidInput, message)
+    }
+
+    /// An input format the operator does not support.
+    pub fn unsupported_format(port: &str, format: PixelFormat) -> Self {
+        Self::new(
+            ErrorKind::UnsupportedFormat,
+            format!("input `{port}` is {format}, which this operator does not support"),
+        )
+    }
+
+    /// A file could not be read or written.
+    pub fn io(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Io, message)
+    }
+
+    /// A limit was exceeded.
+    pub fn limit(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Limit, message)
+    }
+
+    /// A broken invariant.
+    pub fn internal(message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Internal, message)
+    }
+}
+
+impl std::fmt::Display for OpError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.kind.describe(), self.message)
+    }
+}
+
+impl std::error::Error for OpError {}
+
+/// What an operator sees of one call: its inputs, parameters, and the host's
+/// services (output allocation, thread pool, atomic file writes).
+pub struct RunContext<'a> {
+    call: &'a RawCall,
+    host: &'a abi::HostApi,
+    schema: &'a OpSchema,
+    params: Vec<(String, Value)>,
+}
+
+impl std::fmt::Debug for RunContext<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunContext")
+            .field("op", &self.schema.name)
+            .field("params", &self.params)
+            .finish()
+    }
+}
+
+impl<'a> RunContext<'a> {
+    /// Wraps a raw call.
+    ///
+    /// # Safety
+    /// `call` must be a valid call from the host: its pointers valid for `'a`
+    /// and its input and parameter arrays of the stated lengths.
+    pub unsafe fn from_raw(call: &'a RawCall, schema: &'a OpSchema) -> Result<Self, OpError> {
+        if (call.struct_size as usize) < std::mem::size_of::<RawCall>() {
+            return Err(OpError::internal(format!(
+                "host passed a {}-byte call, this plugin needs {}",
+                call.struct_size,
+                std::mem::size_of::<RawCall>()
+            )));
+        }
+        if call.host.is_null() {
+            return Err(OpError::internal("host passed no service table"));
+        }
+        // SAFETY: checked non-null; the host keeps it alive during the call.
+        let host = unsafe { &*call.host };
+        if (host.struct_size as usize) < std::mem::size_of::<abi::HostApi>() {
+            return Err(OpError::internal("host service table is older than this plugin"));
+        }
+        if call.n_inputs as usize != schema.inputs.len() {
+            return Err(OpError::internal(format!(
+                "host passed {} inputs, the schema declares {}",
+                call.n_inputs,
+                schema.inputs.len()
+            )));
+        }
+        let raw_params: &[abi::RawParam] = if call.n_params == 0 {
+            &[]
+        } else {
+            // SAFETY: the caller guarantees `params` holds `n_params` entries.
+            unsafe { std::slice::from_raw_parts(call.params, call.n_params as usize) }
+        };
+        let mut params = Vec::with_capacity(raw_params.len());
+        for p in raw_params {
+            // SAFETY: as above; names and values are valid for the call.
+            let name = unsafe { p.name.to_string_lossy() };
+            // SAFETY: as above.
+            let value = unsafe { value::decode(&p.value) }
+                .map_err(|e| OpError::internal(format!("parameter `{name}`: {e}")))?;
+            params.push((name, value));
+        }
+        Ok(RunContext {
+            call,
+            host,
+            schema,
+            params,
+        })
+    }
+
+    /// The operator's schema.
+    pub fn schema(&self) -> &OpSchema {
+        self.schema
+    }
+
+    /// A parameter value.
+    pub fn param(&self, name: &str) -> Result<&Value, OpError> {
+        self.params
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v)
+            .ok_or_else(|| OpError::invalid_param(format!("parameter `{name}` was not passed")))
+    }
+
+    fn typed<T>(&self, name: &str, what: &str, get: impl Fn(&Value) -> Option<T>) -> Result<T, OpError> {
+        let v = self.param(name)?;
+        get(v).ok_or_else(|| OpError::invalid_param(format!("parameter `{name}` must be {what}, got {v}")))
+    }
+
+    /// A float parameter.
+    pub fn f64(&self, name: &str) -> Result<f64, OpError> {
+        self.typed(name, "a number", Value::as_f64)
+    }
+
+    /// An integer parameter.
+    pub fn i64(&self, name: &str) -> Result<i64, OpError> {
+        self.typed(name, "an integer", Value::as_i64)
+    }
+
+    /// A boolean parameter.
+    pub fn bool(&self, name: &str) -> Result<bool, OpError> {
+        self.typed(name, "a boolean", Value::as_bool)
+    }
+
+    /// A string parameter (also enums and paths).
+    pub fn str(&self, name: &str) -> Result<&str, OpError> {
+        let v = self.param(name)?;
+        v.as_str()
+            .ok_or_else(|| OpError::invalid_param(format!("parameter `{name}` must be a string, got {v}")))
+    }
+
+    /// A structuring-element parameter.
+    pub fn structuring_element(&self, name: &str) -> Result<StructuringElement, OpError> {
+        StructuringElement::parse(self.param(name)?)
+            .map_err(|e| OpError::invalid_param(format!("parameter `{name}`: {e}")))
+    }
+
+    /// A list-of-floats parameter.
+    pub fn f64_list(&self, name: &str) -> Result<Vec<f64>, OpError> {
+        self.typed(name, "a list of numbers", |v| {
+            v.as_list()?.iter().map(Value::as_f64).collect::<Option<Vec<_>>>()
+        })
+    }
+
+    /// A point parameter `[x, y]`.
+    pub fn point(&self, name: &str) -> Result<(i64, i64), OpError> {
+        self.typed(name, "a point [x, y]", |v| match v.as_list()? {
+            [x, y] => Some((x.as_i64()?, y.as_i64()?)),
+            _ => None,
+        })
+    }
+
+    fn raw_input(&self, port: &str) -> Result<&'a RawValue, OpError> {
+        let index = self
+            .schema
+            .input_index(port)
+            .ok_or_else(|| OpError::internal(format!("no input port `{port}` in the schema")))?;
+        // SAFETY: `inputs` holds `n_inputs` values (checked against the schema
+        // in `from_raw`), valid for the call.
+        Ok(unsafe { &*self.call.inputs.add(index) })
+    }
+
+    /// Whether an (optional) input port is connected.
+    pub fn has_input(&self, port: &str) -> bool {
+        self.raw_input(port).map(|v| v.kind != abi::value_kind::NONE).unwrap_or(false)
+    }
+
+    /// An image input.
+    pub fn image(&self, port: &str) -> Result<AnyImage<'a>, OpError> {
+        let raw = self.raw_input(port)?;
+        if raw.kind != abi::value_kind::IMAGE {
+            return Err(OpError::invalid_input(format!("input `{port}` is not connected to an image")));
+        }
+        let img = &raw.image;
+        let format = PixelFormat::from_code(img.format)
+            .ok_or_else(|| OpError::internal(format!("input `{port}` has unknown format code {}", img.format)))?;
+        let bpp = format.bytes_per_pixel();
+        if img.stride % bpp != 0 || img.stride < img.width as usize * bpp || (img.data as usize) % bpp != 0 {
+            return Err(OpError::internal(format!("input `{port}` has a misaligned buffer")));
+        }
+        // SAFETY: the host passes live, aligned image buffers that stay
+        // readable for the call (checked alignment and stride above).
+        Ok(unsafe {
+            match format {
+                PixelFormat::Gray8 => AnyImage::Gray8(ImageView::from_raw(img)),
+                PixelFormat::Gray16 => AnyImage::Gray16(ImageView::from_raw(img)),
+                PixelFormat::GrayF32 => AnyImage::GrayF32(ImageView::from_raw(img)),
+            }
+        })
+    }
+
+    /// A scalar input.
+    pub fn scalar(&self, port: &str) -> Result<f64, OpError> {
+        match self.data(port)? {
+            Value::Float(f) => Ok(f),
+            Value::Int(i) => Ok(i as f64),
+            other => Err(OpError::invalid_input(format!("input `{port}` is not a scalar: {other}"))),
+        }
+    }
+
+    /// A data input (path or table) as a value tree.
+    pub fn data(&self, port: &str) -> Result<Value, OpError> {
+        let raw = self.raw_input(port)?;
+        // SAFETY: the host passes a valid tree for the call.
+        unsafe { value::decode(raw) }.map_err(|e| OpError::invalid_input(format!("input `{port}`: {e}")))
+    }
+
+    fn output_index(&self, port: &str) -> Result<u32, OpError> {
+        self.schema
+            .output_index(port)
+            .map(|i| i as u32)
+            .ok_or_else(|| OpError::internal(format!("no output port `{port}` in the schema")))
+    }
+
+    fn check(&self, code: Status, what: &str) -> Result<(), OpError> {
+        if code == status::OK {
+            Ok(())
+        } else {
+            Err(OpError::new(ErrorKind::from_status(code), format!("host refused to {what}")))
+        }
+    }
+
+    /// Allocates the image of output port `port`, zero-filled.
+    pub fn alloc<T: Pixel>(&self, port: &str, width: usize, height: usize) -> Result<ImageMut<'a, T>, OpError> {
+        let index = self.output_index(port)?;
+        let (w, h) = (u32::try_from(width), u32::try_from(height));
+        let (Ok(w), Ok(h)) = (w, h) else {
+            return Err(OpError::limit(format!("{width}x{height} is too large")));
+        };
+        let mut raw = RawImage::empty();
+        // SAFETY: `ctx` and the function come from the host for this call.
+        let code = unsafe { (self.host.alloc_image)(self.call.ctx, index, T::FORMAT.code(), w, h, &mut raw) };
+        if code != status::OK {
+            return Err(OpError::new(
+                ErrorKind::from_status(code),
+                format!("cannot allocate a {width}x{height} {} output `{port}`", T::FORMAT),
+            ));
+        }
+        if raw.width != w || raw.height != h || raw.format != T::FORMAT.code() {
+            return Err(OpError::internal("host allocated an image of the wrong shape"));
+        }
+        // SAFETY: the host allocated a fresh buffer of this shape that only
+        // this view writes until `run` returns, aligned for `T`.
+        Ok(unsafe { ImageMut::from_raw(&raw) })
+    }
+
+    /// Sets a scalar output.
+    pub fn set_scalar(&self, port: &str, v: f64) -> Result<(), OpError> {
+        self.set_data(port, &Value::Float(v))
+    }
+
+    /// Sets a data output (path or table).
+    pub fn set_data(&self, port: &str, v: &Value) -> Result<(), OpError> {
+        let index = self.output_index(port)?;
+        let enc = value::encode(v);
+        // SAFETY: `enc` stays alive during the call; the host copies it.
+        let code = unsafe { (self.host.set_output)(self.call.ctx, index, enc.raw()) };
+        self.check(code, &format!("set output `{port}`"))
+    }
+
+    /// Largest image (in pixels) the operator may create or decode.
+    pub fn max_pixels(&self) -> u64 {
+        self.call.max_pixels
+    }
+
+    /// Whether the host asks the operator to stop early.
+    pub fn is_cancelled(&self) -> bool {
+        // SAFETY: host function for this call.
+        unsafe { (self.host.is_cancelled)(self.call.ctx) != 0 }
+    }
+
+    /// Logs a message through the host (level 0 = error .. 4 = trace).
+    pub fn log(&self, level: u32, message: &str) {
+        // SAFETY: host function for this call; the string outlives the call.
+        unsafe { (self.host.log)(self.call.ctx, level, RawStr::from_str(message)) }
+    }
+
+    /// Writes a whole file atomically through the host.
+    pub fn write_file(&self, path: &str, bytes: &[u8]) -> Result<(), OpError> {
+        // SAFETY: host function for this call; both buffers outlive the call.
+        let code = unsafe { (self.host.write_file)(self.call.ctx, RawStr::from_str(path), bytes.as_ptr(), bytes.len()) };
+        if code == status::OK {
+            Ok(())
+        } else {
+            Err(OpError::new(ErrorKind::from_status(code), format!("cannot write `{path}`")))
+        }
+    }
+
+    /// Runs `f` over `0..n` on the host's thread pool in chunks of `grain`
+    /// items. The chunk boundaries depend only on `n` and `grain`, never on the
+    /// thread count, so per-chunk partial results combine deterministically.
+    pub fn parallel_for<F>(&self, n: usize, grain: usize, f: F) -> Result<(), OpError>
+    where
+        F: Fn(Range<usize>) + Sync,
+    {
+        if n == 0 {
+            return Ok(());
+        }
+        struct Job<'f, F> {
+            f: &'f F,
+            panic: Mutex<Option<String>>,
+        }
+        unsafe extern "C" fn task<F: Fn(Range<usize>) + Sync>(user: *const c_void, begin: usize, end: usize) {
+            // SAFETY: `user` is the `Job` below, alive until `parallel_for` returns.
+            let job = unsafe { &*(user as *const Job<'_, F>) };
+            if let Err(payload) = catch_unwind(AssertUnwindSafe(|| (job.f)(begin..end))) {
+                let mut slot = job.panic.lock().unwrap_or_else(|e| e.into_inner());
+                slot.get_or_insert_with(|| panic_message(&*payload));
+            }
+        }
+        let job = Job {
+            f: &f,
+            panic: Mutex::new(None),
+        };
+        // SAFETY: host function for this call; `job` outlives it, and `task`
+        // only reads it through a shared reference.
+        let code = unsafe {
+            (self.host.parallel_for)(
+                self.call.ctx,
+                n,
+                grain.max(1),
+                task::<F>,
+                &job as *const Job<'_, F> as *const c_void,
+            )
+        };
+        if let Some(message) = job.panic.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            return Err(OpError::new(ErrorKind::Panic, message));
+        }
+        self.check(code, "run a parallel loop")
+    }
+}
+
+/// The text of a panic payload.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic with a non-string payload".to_string()
+    }
+}
+
+/// One exported operator with the data its descriptor points into.
+struct ExportedOp {
+    op: Box<dyn Operator>,
+    schema: OpSchema,
+    name: String,
+    schema_json: String,
+}
+
+/// The data behind a plugin's [`abi::PluginHeader`]; built once by
+/// [`export_plugin!`](crate::export_plugin) and never moved or freed.
+#[doc(hidden)]
+pub struct ExportedPlugin {
+    _name: String,
+    _version: String,
+    ops: Vec<Box<ExportedOp>>,
+    descriptors: Vec<abi::OpDescriptor>,
+    header: Box<abi::PluginHeader>,
+}
+
+impl std::fmt::Debug for ExportedPlugin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExportedPlugin")
+            .field("ops", &self.ops.iter().map(|o| o.name.as_str()).collect::<Vec<_>>())
+            .finish()
+    }
+}
+
+// SAFETY: immutable after construction; the raw pointers inside point into
+// boxes owned by the same value, and operators are `Send + Sync`.
+unsafe impl Sync for ExportedPlugin {}
+// SAFETY: as above.
+unsafe impl Send for ExportedPlugin {}
+
+impl ExportedPlugin {
+    /// Builds the header for a list of operators.
+    pub fn new(name: &str, version: &str, ops: Vec<Box<dyn Operator>>) -> Self {
+        let ops: Vec<Box<ExportedOp>> = ops
+            .into_iter()
+            .map(|op| {
+                let schema = op.schema();
+                Box::new(ExportedOp {
+                    name: schema.name.clone(),
+                    schema_json: schema.to_json(),
+                    schema,
+                    op,
+                })
+            })
+            .collect();
+        let descriptors: Vec<abi::OpDescriptor> = ops
+            .iter()
+            .map(|e| abi::OpDescriptor {
+                name: RawStr::from_str(&e.name),
+                schema_json: RawStr::from_str(&e.schema_json),
+                user: &**e as *const ExportedOp as *const c_void,
+                run: run_trampoline,
+                reserved: [0; 4],
+            })
+            .collect();
+        let name = name.to_string();
+        let version = version.to_string();
+        let header = Box::new(abi::PluginHeader {
+            magic: abi::MAGIC,
+            abi_major: abi::ABI_MAJOR,
+            abi_minor: abi::ABI_MINOR,
+            header_size: abi::HEADER_SIZE,
+            op_descriptor_size: abi::OP_DESCRIPTOR_SIZE,
+            call_size: abi::CALL_SIZE,
+            host_api_size: abi::HOST_API_SIZE,
+            plugin_name: RawStr::from_str(&name),
+            plugin_version: RawStr::from_str(&version),
+            sdk_version: RawStr::from_str(env!("CARGO_PKG_VERSION")),
+            op_count: descriptors.len(),
+            ops: descriptors.as_ptr(),
+            reserved: [0; 8],
+        });
+        ExportedPlugin {
+            _name: name,
+            _version: version,
+            ops,
+            descriptors,
+            header,
+        }
+    }
+
+    /// The header the entry symbol returns.
+    pub fn header(&self) -> *const abi::PluginHeader {
+        debug_assert_eq!(self.descriptors.len(), self.ops.len());
+        &*self.header
+    }
+}
+
+/// Entry body shared by every plugin: builds the plugin once, catching a
+/// panic in schema construction (reported to the host as a null header).
+#[doc(hidden)]
+pub fn entry(
+    cell: &'static std::sync::OnceLock<ExportedPlugin>,
+    build: fn() -> ExportedPlugin,
+) -> *const abi::PluginHeader {
+    match catch_unwind(AssertUnwindSafe(|| cell.get_or_init(build).header())) {
+        Ok(h) => h,
+        Err(_) => std::ptr::null(),
+    }
+}
+
+/// The `run` function of every exported operator.
+unsafe extern "C" fn run_trampoline(user: *const c_void, call: *const RawCall) -> Status {
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        if user.is_null() || call.is_null() {
+            return Err(OpError::internal("null call"));
+        }
+        // SAFETY: `user` is the `ExportedOp` this descriptor was built from,
+        // alive for the life of the process.
+        let exported = unsafe { &*(user as *const ExportedOp) };
+        // SAFETY: the host passes a valid call for the duration of `run`.
+        let ctx = unsafe { RunContext::from_raw(&*call, &exported.schema) }?;
+        exported.op.run(&ctx)
+    }));
+    let error = match outcome {
+        Ok(Ok(())) => return status::OK,
+        Ok(Err(e)) => e,
+        Err(payload) => OpError::new(ErrorKind::Panic, panic_message(&*payload)),
+    };
+    if !call.is_null() {
+        // SAFETY: checked non-null; host pointers are valid for the call.
+        let call = unsafe { &*call };
+        if !call.host.is_null() {
+            // SAFETY: as above.
+            let host = unsafe { &*call.host };
+            let message = error.message.clone();
+            // Reporting must not unwind either.
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                // SAFETY: host function for this call; the string outlives it.
+                unsafe { (host.set_error)(call.ctx, RawStr::from_str(&message)) }
+            }));
+        }
+    }
+    error.kind.status()
+}
+
+/// Exports a plugin's operators through the one entry symbol.
+///
+/// ```ignore
+/// mmpipe_plugin_api::export_plugin! {
+///     name: "my-plugin",
+///     version: env!("CARGO_PKG_VERSION"),
+///     operators: [Brighten],
+/// }
+/// ```
+#[macro_export]
+macro_rules! export_plugin {
+    (name: $name:expr, version: $version:expr, operators: [$($op:expr),* $(,)?] $(,)?) => {
+        /// The plugin entry point (see `mmpipe_plugin_api::abi`).
+        #[unsafe(no_mangle)]
+        pub extern "C" fn mmpipe_plugin_entry() -> *const $crate::abi::PluginHeader {
+            static PLUGIN: ::std::sync::OnceLock<$crate::operator::ExportedPlugin> = ::std::sync::OnceLock::new();
+            fn build() -> $crate::operator::ExportedPlugin {
+                $crate::operator::ExportedPlugin::new(
+                    $name,
+                    $version,
+                    ::std::vec![$(::std::boxed::Box::new($op) as ::std::boxed::Box<dyn $crate::Operator>),*],
+                )
+            }
+            $crate::operator::entry(&PLUGIN, build)
+        }
+    };
+}
