@@ -90,7 +90,7 @@ pub struct RawStr {
 
 impl RawStr {
     /// Borrows a Rust string for the duration of a call.
-    pub fn from_str(s: &str) -> Self {
+    pub fn borrow(s: &str) -> Self {
         RawStr {
             ptr: s.as_ptr(),
             len: s.len(),

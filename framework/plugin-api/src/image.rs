@@ -40,8 +40,16 @@ impl<'a, T: Pixel> ImageView<'a, T> {
     /// `width`).
     pub fn new(data: &'a [T], width: usize, height: usize, stride: usize) -> Self {
         assert!(stride >= width, "stride {stride} is smaller than width {width}");
-        let needed = if height == 0 { 0 } else { (height - 1) * stride + width };
-        assert!(data.len() >= needed, "buffer of {} pixels is too short for {width}x{height}", data.len());
+        let needed = if height == 0 {
+            0
+        } else {
+            (height - 1) * stride + width
+        };
+        assert!(
+            data.len() >= needed,
+            "buffer of {} pixels is too short for {width}x{height}",
+            data.len()
+        );
         ImageView {
             data,
             width,
@@ -60,7 +68,11 @@ impl<'a, T: Pixel> ImageView<'a, T> {
         let width = raw.width as usize;
         let height = raw.height as usize;
         let stride = raw.stride / bpp;
-        let len = if height == 0 || width == 0 { 0 } else { (height - 1) * stride + width };
+        let len = if height == 0 || width == 0 {
+            0
+        } else {
+            (height - 1) * stride + width
+        };
         let data = if len == 0 {
             &[][..]
         } else {
@@ -158,7 +170,11 @@ impl<'a, T: Pixel> ImageMut<'a, T> {
     /// A writable view of a mutable slice.
     pub fn from_slice(data: &'a mut [T], width: usize, height: usize, stride: usize) -> Self {
         assert!(stride >= width, "stride {stride} is smaller than width {width}");
-        let needed = if height == 0 { 0 } else { (height - 1) * stride + width };
+        let needed = if height == 0 {
+            0
+        } else {
+            (height - 1) * stride + width
+        };
         assert!(data.len() >= needed, "buffer too short");
         ImageMut {
             ptr: data.as_mut_ptr(),
@@ -282,7 +298,11 @@ impl<T: Pixel> Image<T> {
 
     /// An image from packed row-major pixels.
     pub fn from_vec(width: usize, height: usize, data: Vec<T>) -> Self {
-        assert_eq!(data.len(), width * height, "pixel count does not match {width}x{height}");
+        assert_eq!(
+            data.len(),
+            width * height,
+            "pixel count does not match {width}x{height}"
+        );
         Image { width, height, data }
     }
 

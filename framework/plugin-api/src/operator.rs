@@ -303,21 +303,28 @@ impl<'a> RunContext<'a> {
 
     /// Whether an (optional) input port is connected.
     pub fn has_input(&self, port: &str) -> bool {
-        self.raw_input(port).map(|v| v.kind != abi::value_kind::NONE).unwrap_or(false)
+        self.raw_input(port)
+            .map(|v| v.kind != abi::value_kind::NONE)
+            .unwrap_or(false)
     }
 
     /// An image input.
     pub fn image(&self, port: &str) -> Result<AnyImage<'a>, OpError> {
         let raw = self.raw_input(port)?;
         if raw.kind != abi::value_kind::IMAGE {
-            return Err(OpError::invalid_input(format!("input `{port}` is not connected to an image")));
+            return Err(OpError::invalid_input(format!(
+                "input `{port}` is not connected to an image"
+            )));
         }
         let img = &raw.image;
-        let format = PixelFormat::from_code(img.format)
-            .ok_or_else(|| OpError::internal(format!("input `{port}` has unknown format code {}", img.format)))?;
+        let format = PixelFormat::from_code(img.format).ok_or_else(|| {
+            OpError::internal(format!("input `{port}` has unknown format code {}", img.format))
+        })?;
         let bpp = format.bytes_per_pixel();
         if img.stride % bpp != 0 || img.stride < img.width as usize * bpp || (img.data as usize) % bpp != 0 {
-            return Err(OpError::internal(format!("input `{port}` has a misaligned buffer")));
+            return Err(OpError::internal(format!(
+                "input `{port}` has a misaligned buffer"
+            )));
         }
         // SAFETY: the host passes live, aligned image buffers that stay
         // readable for the call (checked alignment and stride above).
@@ -335,7 +342,9 @@ impl<'a> RunContext<'a> {
         match self.data(port)? {
             Value::Float(f) => Ok(f),
             Value::Int(i) => Ok(i as f64),
-            other => Err(OpError::invalid_input(format!("input `{port}` is not a scalar: {other}"))),
+            other => Err(OpError::invalid_input(format!(
+                "input `{port}` is not a scalar: {other}"
+            ))),
         }
     }
 
@@ -357,12 +366,20 @@ impl<'a> RunContext<'a> {
         if code == status::OK {
             Ok(())
         } else {
-            Err(OpError::new(ErrorKind::from_status(code), format!("host refused to {what}")))
+            Err(OpError::new(
+                ErrorKind::from_status(code),
+                format!("host refused to {what}"),
+            ))
         }
     }
 
     /// Allocates the image of output port `port`, zero-filled.
-    pub fn alloc<T: Pixel>(&self, port: &str, width: usize, height: usize) -> Result<ImageMut<'a, T>, OpError> {
+    pub fn alloc<T: Pixel>(
+        &self,
+        port: &str,
+        width: usize,
+        height: usize,
+    ) -> Result<ImageMut<'a, T>, OpError> {
         let index = self.output_index(port)?;
         let (w, h) = (u32::try_from(width), u32::try_from(height));
         let (Ok(w), Ok(h)) = (w, h) else {
@@ -413,17 +430,22 @@ impl<'a> RunContext<'a> {
     /// Logs a message through the host (level 0 = error .. 4 = trace).
     pub fn log(&self, level: u32, message: &str) {
         // SAFETY: host function for this call; the string outlives the call.
-        unsafe { (self.host.log)(self.call.ctx, level, RawStr::from_str(message)) }
+        unsafe { (self.host.log)(self.call.ctx, level, RawStr::borrow(message)) }
     }
 
     /// Writes a whole file atomically through the host.
     pub fn write_file(&self, path: &str, bytes: &[u8]) -> Result<(), OpError> {
         // SAFETY: host function for this call; both buffers outlive the call.
-        let code = unsafe { (self.host.write_file)(self.call.ctx, RawStr::from_str(path), bytes.as_ptr(), bytes.len()) };
+        let code = unsafe {
+            (self.host.write_file)(self.call.ctx, RawStr::borrow(path), bytes.as_ptr(), bytes.len())
+        };
         if code == status::OK {
             Ok(())
         } else {
-            Err(OpError::new(ErrorKind::from_status(code), format!("cannot write `{path}`")))
+            Err(OpError::new(
+                ErrorKind::from_status(code),
+                format!("cannot write `{path}`"),
+            ))
         }
     }
 
@@ -496,7 +518,8 @@ struct ExportedOp {
 pub struct ExportedPlugin {
     _name: String,
     _version: String,
-    ops: Vec<Box<ExportedOp>>,
+    // Descriptors point into this vector's buffer, which is never resized.
+    ops: Vec<ExportedOp>,
     descriptors: Vec<abi::OpDescriptor>,
     header: Box<abi::PluginHeader>,
 }
@@ -504,7 +527,10 @@ pub struct ExportedPlugin {
 impl std::fmt::Debug for ExportedPlugin {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ExportedPlugin")
-            .field("ops", &self.ops.iter().map(|o| o.name.as_str()).collect::<Vec<_>>())
+            .field(
+                "ops",
+                &self.ops.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(),
+            )
             .finish()
     }
 }
@@ -518,24 +544,24 @@ unsafe impl Send for ExportedPlugin {}
 impl ExportedPlugin {
     /// Builds the header for a list of operators.
     pub fn new(name: &str, version: &str, ops: Vec<Box<dyn Operator>>) -> Self {
-        let ops: Vec<Box<ExportedOp>> = ops
+        let ops: Vec<ExportedOp> = ops
             .into_iter()
             .map(|op| {
                 let schema = op.schema();
-                Box::new(ExportedOp {
+                ExportedOp {
                     name: schema.name.clone(),
                     schema_json: schema.to_json(),
                     schema,
                     op,
-                })
+                }
             })
             .collect();
         let descriptors: Vec<abi::OpDescriptor> = ops
             .iter()
             .map(|e| abi::OpDescriptor {
-                name: RawStr::from_str(&e.name),
-                schema_json: RawStr::from_str(&e.schema_json),
-                user: &**e as *const ExportedOp as *const c_void,
+                name: RawStr::borrow(&e.name),
+                schema_json: RawStr::borrow(&e.schema_json),
+                user: e as *const ExportedOp as *const c_void,
                 run: run_trampoline,
                 reserved: [0; 4],
             })
@@ -550,9 +576,9 @@ impl ExportedPlugin {
             op_descriptor_size: abi::OP_DESCRIPTOR_SIZE,
             call_size: abi::CALL_SIZE,
             host_api_size: abi::HOST_API_SIZE,
-            plugin_name: RawStr::from_str(&name),
-            plugin_version: RawStr::from_str(&version),
-            sdk_version: RawStr::from_str(env!("CARGO_PKG_VERSION")),
+            plugin_name: RawStr::borrow(&name),
+            plugin_version: RawStr::borrow(&version),
+            sdk_version: RawStr::borrow(env!("CARGO_PKG_VERSION")),
             op_count: descriptors.len(),
             ops: descriptors.as_ptr(),
             reserved: [0; 8],
@@ -614,7 +640,7 @@ unsafe extern "C" fn run_trampoline(user: *const c_void, call: *const RawCall) -
             // Reporting must not unwind either.
             let _ = catch_unwind(AssertUnwindSafe(|| {
                 // SAFETY: host function for this call; the string outlives it.
-                unsafe { (host.set_error)(call.ctx, RawStr::from_str(&message)) }
+                unsafe { (host.set_error)(call.ctx, RawStr::borrow(&message)) }
             }));
         }
     }

@@ -124,6 +124,12 @@ pub struct PortSpec {
     pub doc: String,
     /// Inputs only: the operator runs without it.
     pub optional: bool,
+    /// Outputs only: the image has the format of this input port (or, with
+    /// `format_param`, when that parameter is `"same"`).
+    pub same_format_as: Option<String>,
+    /// Outputs only: an enum parameter whose value names the output format
+    /// (`"gray8"`, `"grayf32"`, ...; `"same"` defers to `same_format_as`).
+    pub format_param: Option<String>,
 }
 
 impl PortSpec {
@@ -154,6 +160,8 @@ impl PortSpec {
             kind,
             doc: String::new(),
             optional: false,
+            same_format_as: None,
+            format_param: None,
         }
     }
 
@@ -166,6 +174,21 @@ impl PortSpec {
     /// Marks an input port optional.
     pub fn optional(mut self) -> Self {
         self.optional = true;
+        self
+    }
+
+    /// Declares that an output image has the format of input port `input`,
+    /// so the host can check formats along the graph before running.
+    pub fn same_format_as(mut self, input: &str) -> Self {
+        self.same_format_as = Some(input.to_string());
+        self
+    }
+
+    /// Declares that an output image's format is named by the enum
+    /// parameter `param` (whose value `"same"` defers to
+    /// [`PortSpec::same_format_as`]).
+    pub fn format_param(mut self, param: &str) -> Self {
+        self.format_param = Some(param.to_string());
         self
     }
 }
@@ -266,13 +289,23 @@ impl ParamType {
                 max,
                 min_exclusive,
                 max_exclusive,
-            } => Some(describe_float_range(param, *min, *max, *min_exclusive, *max_exclusive)),
+            } => Some(describe_float_range(
+                param,
+                *min,
+                *max,
+                *min_exclusive,
+                *max_exclusive,
+            )),
             ParamType::FloatList { min, max } => {
                 Some(describe_float_range("each item", *min, *max, false, false))
             }
             ParamType::Enum(values) => Some(format!(
                 "one of {}",
-                values.iter().map(|v| format!("\"{v}\"")).collect::<Vec<_>>().join(", ")
+                values
+                    .iter()
+                    .map(|v| format!("\"{v}\""))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )),
             ParamType::Choice(variants) => Some(format!(
                 "one of {}",
@@ -286,8 +319,7 @@ impl ParamType {
                     .join(", ")
             )),
             ParamType::StructuringElement => Some(
-                "square:n, rect:WxH, cross:n (odd sizes), disk:r, or a 0/1 matrix with odd sides"
-                    .to_string(),
+                "square:n, rect:WxH, cross:n (odd sizes), disk:r, or a 0/1 matrix with odd sides".to_string(),
             ),
             _ => None,
         }
@@ -380,7 +412,10 @@ impl ParamSpec {
 
     /// One of the listed strings.
     pub fn enumeration(name: &str, values: &[&str]) -> Self {
-        Self::new(name, ParamType::Enum(values.iter().map(|v| v.to_string()).collect()))
+        Self::new(
+            name,
+            ParamType::Enum(values.iter().map(|v| v.to_string()).collect()),
+        )
     }
 
     /// A structuring element.
@@ -603,6 +638,16 @@ fn json_ports(out: &mut String, ports: &[PortSpec]) {
         out.push(',');
         json_key(out, "optional");
         out.push_str(if p.optional { "true" } else { "false" });
+        for (key, v) in [
+            ("same_format_as", &p.same_format_as),
+            ("format_param", &p.format_param),
+        ] {
+            if let Some(v) = v {
+                out.push(',');
+                json_key(out, key);
+                json_str(out, v);
+            }
+        }
         out.push(',');
         json_key(out, "doc");
         json_str(out, &p.doc);
@@ -645,7 +690,10 @@ fn json_param_type(out: &mut String, ty: &ParamType) {
             json_opt_f64(out, *min);
             out.push_str(",\"max\":");
             json_opt_f64(out, *max);
-            let _ = write!(out, ",\"min_exclusive\":{min_exclusive},\"max_exclusive\":{max_exclusive}");
+            let _ = write!(
+                out,
+                ",\"min_exclusive\":{min_exclusive},\"max_exclusive\":{max_exclusive}"
+            );
         }
         ParamType::FloatList { min, max } => {
             out.push_str(",\"min\":");
@@ -751,7 +799,10 @@ mod tests {
     #[test]
     fn constraint_phrases_quote_the_range() {
         let sigma = ParamSpec::positive_float("sigma", 0.0, Some(100.0));
-        assert_eq!(sigma.ty.describe_constraint("sigma").unwrap(), "0.0 < sigma <= 100.0");
+        assert_eq!(
+            sigma.ty.describe_constraint("sigma").unwrap(),
+            "0.0 < sigma <= 100.0"
+        );
         let n = ParamSpec::int("n", Some(1), None);
         assert_eq!(n.ty.describe_constraint("n").unwrap(), "n >= 1");
     }

@@ -73,7 +73,10 @@ impl StructuringElement {
     /// The Euclidean disk of radius `r`: offsets with `dx² + dy² ≤ r²`.
     pub fn disk(r: usize) -> Result<Self, String> {
         if 2 * r + 1 > MAX_SE_SIDE {
-            return Err(format!("disk radius {r} is too large (at most {})", MAX_SE_SIDE / 2));
+            return Err(format!(
+                "disk radius {r} is too large (at most {})",
+                MAX_SE_SIDE / 2
+            ));
         }
         let n = 2 * r + 1;
         let r2 = (r * r) as i64;
@@ -199,7 +202,11 @@ impl StructuringElement {
     pub fn contains(&self, dx: isize, dy: isize) -> bool {
         let x = dx + (self.width / 2) as isize;
         let y = dy + (self.height / 2) as isize;
-        x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height && self.mask[y as usize * self.width + x as usize]
+        x >= 0
+            && y >= 0
+            && (x as usize) < self.width
+            && (y as usize) < self.height
+            && self.mask[y as usize * self.width + x as usize]
     }
 
     /// The covered offsets `(dx, dy)`, row-major.

@@ -186,8 +186,12 @@ unsafe extern "C" fn parallel_for(
 unsafe extern "C" fn write_file(ctx: *mut c_void, path: RawStr, data: *const u8, len: usize) -> Status {
     // SAFETY: harness context, alive for the call.
     let ctx = unsafe { &mut *(ctx as *mut Ctx) };
-    // SAFETY: the plugin passes valid buffers.
-    let bytes = if len == 0 { Vec::new() } else { unsafe { std::slice::from_raw_parts(data, len) }.to_vec() };
+    let bytes = if len == 0 {
+        Vec::new()
+    } else {
+        // SAFETY: the plugin passes `len` readable bytes.
+        unsafe { std::slice::from_raw_parts(data, len) }.to_vec()
+    };
     // SAFETY: as above.
     ctx.files.insert(unsafe { path.to_string_lossy() }, bytes);
     status::OK
@@ -214,9 +218,27 @@ static HOST: abi::HostApi = abi::HostApi {
 
 fn raw_image(img: &OwnedImage) -> RawImage {
     let (format, width, height, data, bpp) = match img {
-        OwnedImage::Gray8(i) => (PixelFormat::Gray8, i.width(), i.height(), i.pixels().as_ptr() as *mut u8, 1),
-        OwnedImage::Gray16(i) => (PixelFormat::Gray16, i.width(), i.height(), i.pixels().as_ptr() as *mut u8, 2),
-        OwnedImage::GrayF32(i) => (PixelFormat::GrayF32, i.width(), i.height(), i.pixels().as_ptr() as *mut u8, 4),
+        OwnedImage::Gray8(i) => (
+            PixelFormat::Gray8,
+            i.width(),
+            i.height(),
+            i.pixels().as_ptr() as *mut u8,
+            1,
+        ),
+        OwnedImage::Gray16(i) => (
+            PixelFormat::Gray16,
+            i.width(),
+            i.height(),
+            i.pixels().as_ptr() as *mut u8,
+            2,
+        ),
+        OwnedImage::GrayF32(i) => (
+            PixelFormat::GrayF32,
+            i.width(),
+            i.height(),
+            i.pixels().as_ptr() as *mut u8,
+            4,
+        ),
     };
     RawImage {
         format: format.code(),
@@ -244,7 +266,10 @@ fn unpack(buf: Buffer) -> OwnedImage {
         PixelFormat::Gray16 => OwnedImage::Gray16(Image::from_vec(
             w,
             h,
-            packed.chunks_exact(2).map(|c| u16::from_ne_bytes([c[0], c[1]])).collect(),
+            packed
+                .chunks_exact(2)
+                .map(|c| u16::from_ne_bytes([c[0], c[1]]))
+                .collect(),
         )),
         PixelFormat::GrayF32 => OwnedImage::GrayF32(Image::from_vec(
             w,
@@ -258,11 +283,18 @@ fn unpack(buf: Buffer) -> OwnedImage {
 }
 
 /// Runs `op` once on the given inputs (by port) and parameters (by name).
-pub fn run(op: &dyn Operator, inputs: &[(&str, TestInput)], params: &[(&str, Value)]) -> Result<TestOutputs, OpError> {
+pub fn run(
+    op: &dyn Operator,
+    inputs: &[(&str, TestInput)],
+    params: &[(&str, Value)],
+) -> Result<TestOutputs, OpError> {
     let schema = op.schema();
     for (port, _) in inputs {
         if schema.input_index(port).is_none() {
-            return Err(OpError::internal(format!("`{}` has no input port `{port}`", schema.name)));
+            return Err(OpError::internal(format!(
+                "`{}` has no input port `{port}`",
+                schema.name
+            )));
         }
     }
     let mut all_params: Vec<(String, Value)> = Vec::new();
@@ -278,7 +310,10 @@ pub fn run(op: &dyn Operator, inputs: &[(&str, TestInput)], params: &[(&str, Val
     }
     for (name, _) in params {
         if schema.find_param(name).is_none() {
-            return Err(OpError::invalid_param(format!("`{}` has no parameter `{name}`", schema.name)));
+            return Err(OpError::invalid_param(format!(
+                "`{}` has no parameter `{name}`",
+                schema.name
+            )));
         }
     }
     let encoded: Vec<_> = all_params.iter().map(|(_, v)| value::encode(v)).collect();
@@ -286,7 +321,7 @@ pub fn run(op: &dyn Operator, inputs: &[(&str, TestInput)], params: &[(&str, Val
         .iter()
         .zip(&encoded)
         .map(|((name, _), enc)| RawParam {
-            name: RawStr::from_str(name),
+            name: RawStr::borrow(name),
             value: *enc.raw(),
         })
         .collect();
@@ -302,16 +337,18 @@ pub fn run(op: &dyn Operator, inputs: &[(&str, TestInput)], params: &[(&str, Val
         .inputs
         .iter()
         .zip(&data_inputs)
-        .map(|(port, enc)| match (inputs.iter().find(|(p, _)| *p == port.name), enc) {
-            (Some((_, TestInput::Image(img))), _) => {
-                let mut v = RawValue::none();
-                v.kind = abi::value_kind::IMAGE;
-                v.image = raw_image(img);
-                v
-            }
-            (_, Some(enc)) => *enc.raw(),
-            _ => RawValue::none(),
-        })
+        .map(
+            |(port, enc)| match (inputs.iter().find(|(p, _)| *p == port.name), enc) {
+                (Some((_, TestInput::Image(img))), _) => {
+                    let mut v = RawValue::none();
+                    v.kind = abi::value_kind::IMAGE;
+                    v.image = raw_image(img);
+                    v
+                }
+                (_, Some(enc)) => *enc.raw(),
+                _ => RawValue::none(),
+            },
+        )
         .collect();
     let mut ctx = Ctx::default();
     let call = RawCall {
@@ -335,7 +372,10 @@ pub fn run(op: &dyn Operator, inputs: &[(&str, TestInput)], params: &[(&str, Val
         Ok(Ok(())) => {}
         Ok(Err(e)) => return Err(e),
         Err(payload) => {
-            return Err(OpError::new(ErrorKind::Panic, crate::operator::panic_message(&*payload)));
+            return Err(OpError::new(
+                ErrorKind::Panic,
+                crate::operator::panic_message(&*payload),
+            ));
         }
     }
     let mut out = TestOutputs {

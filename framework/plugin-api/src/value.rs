@@ -215,7 +215,7 @@ fn encode_into(value: &Value, lists: &mut Vec<Box<[RawValue]>>, keys: &mut Vec<B
         }
         Value::Str(s) => {
             raw.kind = value_kind::STR;
-            raw.text = RawStr::from_str(s);
+            raw.text = RawStr::borrow(s);
         }
         Value::List(items) => {
             let encoded: Box<[RawValue]> = items.iter().map(|v| encode_into(v, lists, keys)).collect();
@@ -226,7 +226,7 @@ fn encode_into(value: &Value, lists: &mut Vec<Box<[RawValue]>>, keys: &mut Vec<B
         }
         Value::Table(entries) => {
             let encoded: Box<[RawValue]> = entries.iter().map(|(_, v)| encode_into(v, lists, keys)).collect();
-            let names: Box<[RawStr]> = entries.iter().map(|(k, _)| RawStr::from_str(k)).collect();
+            let names: Box<[RawStr]> = entries.iter().map(|(k, _)| RawStr::borrow(k)).collect();
             raw.kind = value_kind::TABLE;
             raw.len = encoded.len();
             raw.items = encoded.as_ptr();
