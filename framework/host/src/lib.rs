@@ -1,1 +1,30 @@
-//! placeholder
+//! # mmpipe host
+//!
+//! Everything between a pipeline file and the operators that run it:
+//!
+//! * [`loader`] finds plugin libraries and checks their ABI;
+//! * [`document`] reads a pipeline file as written, with spans;
+//! * [`validate`] checks it against the operators' schemas and resolves it
+//!   into a [`graph::Graph`], reporting every problem with its location
+//!   ([`diagnostic`]);
+//! * [`graph`] plans the run (order, last uses);
+//! * [`exec`] runs it on one thread pool shared with the plugins, with
+//!   host-owned buffers ([`data`]) and atomic file output ([`atomic`]).
+#![deny(missing_docs)]
+
+pub mod atomic;
+pub mod data;
+pub mod diagnostic;
+pub mod document;
+pub mod exec;
+pub mod graph;
+pub mod loader;
+pub mod schema_json;
+pub mod validate;
+
+pub use data::{Data, HostImage};
+pub use diagnostic::{Problem, Sources};
+pub use exec::{RunError, RunOutput, Runtime};
+pub use graph::{Graph, Plan};
+pub use loader::{Registry, SearchPath};
+pub use validate::{load_file, load_text, Checked, LoadOptions};

@@ -1,0 +1,252 @@
+//! Values on pipeline edges, owned by the host.
+//!
+//! Images live in host-allocated, 64-byte-aligned buffers whose rows are
+//! padded to 64 bytes: plugins write into them through the ABI and read them
+//! as borrowed views, and no buffer is ever freed by a plugin's allocator.
+//! Values are reference-counted so that an intermediate is freed as soon as
+//! its last consumer has run.
+
+use mmpipe_plugin_api::abi::RawImage;
+use mmpipe_plugin_api::{AnyImage, ImageView, OwnedImage, PixelFormat, Value};
+use std::alloc::Layout;
+use std::ptr::NonNull;
+use std::sync::Arc;
+
+/// Alignment of image buffers and of their row strides, in bytes.
+pub const ROW_ALIGN: usize = 64;
+
+/// A zero-initialised, aligned byte buffer.
+pub struct AlignedBuf {
+    ptr: NonNull<u8>,
+    len: usize,
+}
+
+// SAFETY: `AlignedBuf` owns its allocation exclusively, like `Vec<u8>`.
+unsafe impl Send for AlignedBuf {}
+// SAFETY: shared references only allow reads.
+unsafe impl Sync for AlignedBuf {}
+
+impl AlignedBuf {
+    /// Allocates `len` zero bytes; `None` when the allocation fails.
+    pub fn zeroed(len: usize) -> Option<Self> {
+        let layout = Layout::from_size_align(len.max(1), ROW_ALIGN).ok()?;
+        // SAFETY: the layout has a non-zero size.
+        let ptr = unsafe { std::alloc::alloc_zeroed(layout) };
+        NonNull::new(ptr).map(|ptr| AlignedBuf { ptr, len })
+    }
+
+    /// The bytes.
+    pub fn as_slice(&self) -> &[u8] {
+        // SAFETY: `ptr` owns `len` initialised (zeroed, then written) bytes.
+        unsafe { std::slice::from_raw_parts(self.ptr.as_ptr(), self.len) }
+    }
+
+    /// The bytes, writable.
+    pub fn as_mut_slice(&mut self) -> &mut [u8] {
+        // SAFETY: as above, and `&mut self` is unique.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
+    }
+
+    pub(crate) fn as_mut_ptr(&mut self) -> *mut u8 {
+        self.ptr.as_ptr()
+    }
+}
+
+impl Drop for AlignedBuf {
+    fn drop(&mut self) {
+        let layout =
+            Layout::from_size_align(self.len.max(1), ROW_ALIGN).expect("layout was valid at allocation");
+        // SAFETY: allocated in `zeroed` with this very layout.
+        unsafe { std::alloc::dealloc(self.ptr.as_ptr(), layout) }
+    }
+}
+
+impl std::fmt::Debug for AlignedBuf {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "AlignedBuf({} bytes)", self.len)
+    }
+}
+
+/// A host-owned image.
+#[derive(Debug)]
+pub struct HostImage {
+    format: PixelFormat,
+    width: usize,
+    height: usize,
+    stride: usize,
+    buf: AlignedBuf,
+}
+
+impl HostImage {
+    /// Allocates a zeroed image; `None` when memory is exhausted or the size
+    /// overflows.
+    pub fn zeroed(format: PixelFormat, width: usize, height: usize) -> Option<Self> {
+        let row = width.checked_mul(format.bytes_per_pixel())?;
+        let stride = row.checked_add(ROW_ALIGN - 1)? / ROW_ALIGN * ROW_ALIGN;
+        let len = stride.checked_mul(height)?;
+        Some(HostImage {
+            format,
+            width,
+            height,
+            stride,
+            buf: AlignedBuf::zeroed(len)?,
+        })
+    }
+
+    /// Copies an owned image in.
+    pub fn from_owned(img: &OwnedImage) -> Option<Self> {
+        let view = img.view();
+        let mut out = Self::zeroed(img.format(), view.width(), view.height())?;
+        let row_bytes = view.width() * img.format().bytes_per_pixel();
+        for y in 0..view.height() {
+            let src: &[u8] = match &view {
+                AnyImage::Gray8(v) => v.row(y),
+                AnyImage::Gray16(v) => bytes_of(v.row(y)),
+                AnyImage::GrayF32(v) => bytes_of(v.row(y)),
+            };
+            let start = y * out.stride;
+            out.buf.as_mut_slice()[start..start + row_bytes].copy_from_slice(src);
+        }
+        Some(out)
+    }
+
+    /// Pixel format.
+    pub fn format(&self) -> PixelFormat {
+        self.format
+    }
+
+    /// Columns.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Bytes in the buffer.
+    pub fn byte_len(&self) -> usize {
+        self.buf.len
+    }
+
+    /// The descriptor handed to plugins.
+    pub(crate) fn raw(&mut self) -> RawImage {
+        RawImage {
+            format: self.format.code(),
+            width: self.width as u32,
+            height: self.height as u32,
+            reserved: 0,
+            stride: self.stride,
+            data: self.buf.as_mut_ptr(),
+        }
+    }
+
+    /// A read-only descriptor (plugins must not write through it).
+    pub(crate) fn raw_readonly(&self) -> RawImage {
+        RawImage {
+            format: self.format.code(),
+            width: self.width as u32,
+            height: self.height as u32,
+            reserved: 0,
+            stride: self.stride,
+            data: self.buf.as_slice().as_ptr() as *mut u8,
+        }
+    }
+
+    /// A typed view.
+    pub fn view(&self) -> AnyImage<'_> {
+        let bytes = self.buf.as_slice();
+        match self.format {
+            PixelFormat::Gray8 => {
+                AnyImage::Gray8(ImageView::new(bytes, self.width, self.height, self.stride))
+            }
+            PixelFormat::Gray16 => AnyImage::Gray16(ImageView::new(
+                cast_slice(bytes),
+                self.width,
+                self.height,
+                self.stride / 2,
+            )),
+            PixelFormat::GrayF32 => AnyImage::GrayF32(ImageView::new(
+                cast_slice(bytes),
+                self.width,
+                self.height,
+                self.stride / 4,
+            )),
+        }
+    }
+
+    /// Copies into a packed owned image.
+    pub fn to_owned_image(&self) -> OwnedImage {
+        match self.view() {
+            AnyImage::Gray8(v) => OwnedImage::Gray8(v.to_image()),
+            AnyImage::Gray16(v) => OwnedImage::Gray16(v.to_image()),
+            AnyImage::GrayF32(v) => OwnedImage::GrayF32(v.to_image()),
+        }
+    }
+}
+
+fn bytes_of<T: mmpipe_plugin_api::Pixel>(px: &[T]) -> &[u8] {
+    // SAFETY: pixel types are plain numbers without padding; any initialised
+    // value is a valid sequence of bytes.
+    unsafe { std::slice::from_raw_parts(px.as_ptr() as *const u8, std::mem::size_of_val(px)) }
+}
+
+fn cast_slice<T: mmpipe_plugin_api::Pixel>(bytes: &[u8]) -> &[T] {
+    let size = std::mem::size_of::<T>();
+    assert_eq!(
+        bytes.as_ptr() as usize % std::mem::align_of::<T>(),
+        0,
+        "buffer is aligned"
+    );
+    // SAFETY: the buffer is 64-byte aligned (checked above for `T`), and
+    // every bit pattern is a valid u16 or f32.
+    unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const T, bytes.len() / size) }
+}
+
+/// A value on an edge.
+#[derive(Debug, Clone)]
+pub enum Data {
+    /// An image.
+    Image(Arc<HostImage>),
+    /// A scalar.
+    Scalar(f64),
+    /// A path or table.
+    Value(Arc<Value>),
+}
+
+impl Data {
+    /// What kind of value it is, for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            Data::Image(img) => format!("{} {}x{} image", img.format(), img.width(), img.height()),
+            Data::Scalar(v) => format!("scalar {v}"),
+            Data::Value(_) => "data".to_string(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmpipe_plugin_api::Image;
+
+    #[test]
+    fn rows_are_padded_and_aligned() {
+        let img = HostImage::zeroed(PixelFormat::GrayF32, 3, 2).unwrap();
+        assert_eq!(img.stride, 64);
+        assert_eq!(img.buf.as_slice().as_ptr() as usize % ROW_ALIGN, 0);
+    }
+
+    #[test]
+    fn owned_round_trip() {
+        let owned = OwnedImage::GrayF32(Image::from_vec(3, 2, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.5]));
+        let host = HostImage::from_owned(&owned).unwrap();
+        assert_eq!(host.to_owned_image(), owned);
+    }
+
+    #[test]
+    fn absurd_sizes_fail_cleanly() {
+        assert!(HostImage::zeroed(PixelFormat::GrayF32, usize::MAX / 2, 3).is_none());
+    }
+}

@@ -1,0 +1,210 @@
+//! The resolved pipeline graph and its execution plan.
+//!
+//! A [`Graph`] is what validation produces: every node bound to an operator,
+//! every parameter typed and defaulted, every input an edge to a producer's
+//! output port. A [`Plan`] is computed once from it: a deterministic
+//! topological order and, for every output, how many consumers will read
+//! it, so the executor frees each intermediate right after its last use.
+
+use crate::diagnostic::Span;
+use crate::loader::OpHandle;
+use mmpipe_plugin_api::{PixelFormat, Value};
+use std::path::PathBuf;
+
+/// An edge into a node: output `port` of node `node`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Edge {
+    /// Producer (index into [`Graph::nodes`]).
+    pub node: usize,
+    /// Producer's output port.
+    pub port: usize,
+    /// Where the connection is written.
+    pub span: Span,
+}
+
+/// A node bound to its operator.
+#[derive(Debug, Clone)]
+pub struct Node {
+    /// Node id.
+    pub id: String,
+    /// Where the id is written.
+    pub span: Span,
+    /// The providing plugin's name.
+    pub plugin: String,
+    /// The operator.
+    pub op: OpHandle,
+    /// Every parameter of the schema, in schema order, defaults filled in.
+    pub params: Vec<(String, Value)>,
+    /// One entry per input port of the schema.
+    pub inputs: Vec<Option<Edge>>,
+    /// Possible formats of each image output port, as far as known before
+    /// running.
+    pub output_formats: Vec<Vec<PixelFormat>>,
+}
+
+impl Node {
+    /// A parameter value.
+    pub fn param(&self, name: &str) -> Option<&Value> {
+        self.params.iter().find(|(n, _)| n == name).map(|(_, v)| v)
+    }
+}
+
+/// A validated pipeline.
+#[derive(Debug, Clone)]
+pub struct Graph {
+    /// `[pipeline] name`.
+    pub name: String,
+    /// `[pipeline] description`.
+    pub description: String,
+    /// Nodes in file order.
+    pub nodes: Vec<Node>,
+    /// The pipeline file's folder.
+    pub base_dir: PathBuf,
+    /// Where relative output paths were resolved.
+    pub output_dir: PathBuf,
+}
+
+impl Graph {
+    /// Folders the run's output files go to (created before the run).
+    pub fn output_folders(&self) -> Vec<PathBuf> {
+        let mut dirs: Vec<PathBuf> = self
+            .nodes
+            .iter()
+            .flat_map(|n| {
+                n.op.schema
+                    .params
+                    .iter()
+                    .filter(|p| p.ty == mmpipe_plugin_api::ParamType::OutputPath)
+                    .filter_map(|p| n.param(&p.name)?.as_str().map(PathBuf::from))
+            })
+            .filter_map(|p| p.parent().map(PathBuf::from))
+            .collect();
+        dirs.sort();
+        dirs.dedup();
+        dirs
+    }
+}
+
+/// A cycle, as node indices.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Cycle(pub Vec<usize>);
+
+impl Graph {
+    /// Index of a node by id.
+    pub fn node_index(&self, id: &str) -> Option<usize> {
+        self.nodes.iter().position(|n| n.id == id)
+    }
+
+    /// Kahn's algorithm, taking ready nodes in file order, so the order is
+    /// the same on every run.
+    pub fn topological_order(&self) -> Result<Vec<usize>, Cycle> {
+        let n = self.nodes.len();
+        let mut pending: Vec<usize> = self
+            .nodes
+            .iter()
+            .map(|node| node.inputs.iter().flatten().count())
+            .collect();
+        let consumers = self.consumers();
+        let mut ready: std::collections::BTreeSet<usize> = (0..n).filter(|&i| pending[i] == 0).collect();
+        let mut order = Vec::with_capacity(n);
+        while let Some(i) = ready.pop_first() {
+            order.push(i);
+            for &(c, _) in &consumers[i] {
+                pending[c] -= 1;
+                if pending[c] == 0 {
+                    ready.insert(c);
+                }
+            }
+        }
+        if order.len() == n {
+            Ok(order)
+        } else {
+            Err(Cycle((0..n).filter(|&i| pending[i] > 0).collect()))
+        }
+    }
+
+    /// For each node, its consumers as `(consumer, input port)`, one entry
+    /// per connection.
+    pub fn consumers(&self) -> Vec<Vec<(usize, usize)>> {
+        let mut out = vec![Vec::new(); self.nodes.len()];
+        for (i, node) in self.nodes.iter().enumerate() {
+            for (port, e) in node.inputs.iter().enumerate() {
+                if let Some(e) = e {
+                    out[e.node].push((i, port));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// How a graph will be run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Plan {
+    /// Nodes in a valid execution order (the sequential schedule).
+    pub order: Vec<usize>,
+    /// `readers[node][port]`: how many inputs read that output.
+    pub readers: Vec<Vec<usize>>,
+    /// The nodes each node must wait for, deduplicated.
+    pub dependencies: Vec<Vec<usize>>,
+}
+
+impl Plan {
+    /// Plans a validated (acyclic) graph.
+    pub fn new(graph: &Graph) -> Result<Plan, Cycle> {
+        let order = graph.topological_order()?;
+        let mut readers: Vec<Vec<usize>> = graph
+            .nodes
+            .iter()
+            .map(|n| vec![0; n.op.schema.outputs.len()])
+            .collect();
+        let mut dependencies = vec![Vec::new(); graph.nodes.len()];
+        for (i, node) in graph.nodes.iter().enumerate() {
+            for e in node.inputs.iter().flatten() {
+                readers[e.node][e.port] += 1;
+                if !dependencies[i].contains(&e.node) {
+                    dependencies[i].push(e.node);
+                }
+            }
+        }
+        Ok(Plan {
+            order,
+            readers,
+            dependencies,
+        })
+    }
+
+    /// The outputs alive after each step of the sequential schedule, as
+    /// `(node, port)`; an output is alive from its producer's step until its
+    /// last reader's step (outputs nobody reads are kept as results).
+    pub fn live_after_each_step(&self, graph: &Graph) -> Vec<Vec<(usize, usize)>> {
+        let position: Vec<usize> = {
+            let mut p = vec![0; self.order.len()];
+            for (step, &node) in self.order.iter().enumerate() {
+                p[node] = step;
+            }
+            p
+        };
+        let mut last_read: Vec<Vec<Option<usize>>> =
+            self.readers.iter().map(|r| vec![None; r.len()]).collect();
+        for (i, node) in graph.nodes.iter().enumerate() {
+            for e in node.inputs.iter().flatten() {
+                let slot = &mut last_read[e.node][e.port];
+                *slot = Some(slot.map_or(position[i], |s: usize| s.max(position[i])));
+            }
+        }
+        (0..self.order.len())
+            .map(|step| {
+                let mut live = Vec::new();
+                for &node in &self.order[..=step] {
+                    for (port, last) in last_read[node].iter().enumerate() {
+                        if last.is_none_or(|l| l > step) {
+                            live.push((node, port));
+                        }
+                    }
+                }
+                live
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,1063 @@
+//! The second phase of reading a pipeline: checking it against the loaded
+//! operators' schemas, before any operator runs.
+//!
+//! Every problem is collected, each pointing at the text it concerns:
+//! unknown operators (with a did-you-mean), unknown, missing, ill-typed or
+//! out-of-range parameters (quoting the allowed range), unknown nodes and
+//! ports, unconnected inputs, port type mismatches naming both ends, cycles
+//! (printed as their chain), missing input files and output directories.
+//! The result is a resolved [`Graph`]: operators bound, defaults filled in,
+//! paths made absolute.
+
+use crate::diagnostic::{did_you_mean, Problem, SourceId, Sources, Span};
+use crate::document::{self, Document, NodeDecl, PortSel, SKind, SValue};
+use crate::graph::{Edge, Graph, Node};
+use crate::loader::Registry;
+use mmpipe_plugin_api::{ParamSpec, ParamType, PixelFormat, PortKind, StructuringElement, Value};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// Options that change how a pipeline is read.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// `node.param=value` overrides, applied before validation.
+    pub sets: Vec<String>,
+    /// Overrides `[pipeline] output_dir`.
+    pub output_dir: Option<PathBuf>,
+}
+
+/// The outcome of reading a pipeline.
+#[derive(Debug)]
+pub struct Checked {
+    /// Texts the problems point into.
+    pub sources: Sources,
+    /// The graph, when there were no errors.
+    pub graph: Option<Graph>,
+    /// Errors and warnings, in the order found.
+    pub problems: Vec<Problem>,
+}
+
+impl Checked {
+    /// Whether any problem is an error.
+    pub fn has_errors(&self) -> bool {
+        self.problems.iter().any(|p| !p.warning)
+    }
+}
+
+/// Reads, checks and resolves a pipeline file.
+pub fn load_file(path: &Path, options: &LoadOptions, registry: &Registry) -> Checked {
+    let mut sources = Sources::default();
+    let display = path.display().to_string();
+    match std::fs::read(path) {
+        Ok(bytes) => match String::from_utf8(bytes) {
+            Ok(text) => {
+                let id = sources.add(display, text);
+                let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+                check_source(sources, id, &base, options, registry)
+            }
+            Err(_) => {
+                let id = sources.add(display.clone(), "");
+                Checked {
+                    problems: vec![Problem::error(
+                        "mmpipe::not_text",
+                        format!("{display} is not a text file (not UTF-8)"),
+                        Span::new(id, 0..0),
+                        "",
+                    )],
+                    sources,
+                    graph: None,
+                }
+            }
+        },
+        Err(e) => {
+            let id = sources.add(display.clone(), "");
+            Checked {
+                problems: vec![Problem::error(
+                    "mmpipe::read_failed",
+                    format!("cannot read {display}: {e}"),
+                    Span::new(id, 0..0),
+                    "",
+                )],
+                sources,
+                graph: None,
+            }
+        }
+    }
+}
+
+/// Checks a pipeline given as text (`base_dir` resolves relative paths).
+pub fn load_text(
+    name: &str,
+    text: &str,
+    base_dir: &Path,
+    options: &LoadOptions,
+    registry: &Registry,
+) -> Checked {
+    let mut sources = Sources::default();
+    let id = sources.add(name, text);
+    check_source(sources, id, base_dir, options, registry)
+}
+
+fn check_source(
+    mut sources: Sources,
+    id: SourceId,
+    base_dir: &Path,
+    options: &LoadOptions,
+    registry: &Registry,
+) -> Checked {
+    let (mut doc, mut problems) = document::parse(&sources, id);
+    apply_sets(&mut doc, &options.sets, &mut sources, &mut problems);
+    if problems.iter().any(|p| p.code == "mmpipe::toml_syntax") {
+        return Checked {
+            sources,
+            graph: None,
+            problems,
+        };
+    }
+    let base_dir = absolute(base_dir);
+    let output_dir = match (&options.output_dir, &doc.meta.output_dir) {
+        (Some(dir), _) => absolute(dir),
+        (None, Some((dir, _))) => clean(&base_dir.join(dir)),
+        (None, None) => base_dir.clone(),
+    };
+    let mut checker = Checker {
+        registry,
+        doc: &doc,
+        base_dir: &base_dir,
+        output_dir: &output_dir,
+        problems: &mut problems,
+        nodes: Vec::new(),
+    };
+    checker.check_nodes();
+    let nodes = std::mem::take(&mut checker.nodes);
+    let mut graph = Graph {
+        name: doc.meta.name.clone().unwrap_or_else(|| "pipeline".to_string()),
+        description: doc.meta.description.clone().unwrap_or_default(),
+        nodes,
+        base_dir,
+        output_dir,
+    };
+    if !problems.iter().any(|p| !p.warning) {
+        check_cycles(&graph, &mut problems);
+    }
+    if !problems.iter().any(|p| !p.warning) {
+        check_formats(&mut graph, &doc, &mut problems);
+    }
+    let ok = !problems.iter().any(|p| !p.warning);
+    Checked {
+        sources,
+        graph: ok.then_some(graph),
+        problems,
+    }
+}
+
+fn absolute(p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        clean(p)
+    } else {
+        clean(
+            &std::env::current_dir()
+                .map(|d| d.join(p))
+                .unwrap_or_else(|_| p.to_path_buf()),
+        )
+    }
+}
+
+/// Removes `.` and `name/..` pairs without touching the file system, so
+/// messages show `out/x.png` rather than `pipelines/../out/x.png`.
+pub fn clean(p: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => match out.components().next_back() {
+                Some(Component::Normal(_)) => {
+                    out.pop();
+                }
+                Some(Component::RootDir | Component::Prefix(_)) => {}
+                _ => out.push(".."),
+            },
+            other => out.push(other.as_os_str()),
+        }
+    }
+    out
+}
+
+/// Applies `node.param=value` overrides; each gets a source of its own.
+fn apply_sets(doc: &mut Document, sets: &[String], sources: &mut Sources, problems: &mut Vec<Problem>) {
+    for set in sets {
+        let id = sources.add("--set", set.clone());
+        let Some((target, value_text)) = set.split_once('=') else {
+            problems.push(Problem::error(
+                "mmpipe::bad_set",
+                format!("`--set {set}` is not of the form node.param=value"),
+                Span::new(id, 0..set.len()),
+                "expected node.param=value",
+            ));
+            continue;
+        };
+        let Some((node_id, param)) = target.split_once('.') else {
+            problems.push(Problem::error(
+                "mmpipe::bad_set",
+                format!("`--set {set}` does not name a node and a parameter"),
+                Span::new(id, 0..target.len()),
+                "expected node.param",
+            ));
+            continue;
+        };
+        let value = document::parse_cli_value(value_text, id, target.len() + 1);
+        let key = document::SKey {
+            name: param.to_string(),
+            span: Span::new(id, node_id.len() + 1..target.len()),
+        };
+        match doc.nodes.iter_mut().find(|n| n.id == node_id) {
+            Some(node) => match node.params.iter_mut().find(|(k, _)| k.name == param) {
+                Some(entry) => *entry = (key, value),
+                None => node.params.push((key, value)),
+            },
+            None => {
+                let mut p = Problem::error(
+                    "mmpipe::unknown_node",
+                    format!("`--set` names node `{node_id}`, which the pipeline does not have"),
+                    Span::new(id, 0..node_id.len()),
+                    "unknown node",
+                );
+                if let Some(s) = did_you_mean(node_id, doc.nodes.iter().map(|n| n.id.as_str())) {
+                    p = p.with_help(format!("did you mean `{s}`?"));
+                }
+                problems.push(p);
+            }
+        }
+    }
+}
+
+struct Checker<'a> {
+    registry: &'a Registry,
+    doc: &'a Document,
+    base_dir: &'a Path,
+    output_dir: &'a Path,
+    problems: &'a mut Vec<Problem>,
+    nodes: Vec<Node>,
+}
+
+impl Checker<'_> {
+    fn check_nodes(&mut self) {
+        // Bind operators first, so inputs can be checked against producers.
+        let bound: Vec<Option<crate::loader::OpHandle>> =
+            self.doc.nodes.iter().map(|n| self.bind_op(n)).collect();
+        for (decl, op) in self.doc.nodes.iter().zip(&bound) {
+            let Some(op) = op else { continue };
+            let params = self.check_params(decl, op);
+            let inputs = self.check_inputs(decl, op, &bound);
+            if let (Some(params), Some(inputs)) = (params, inputs) {
+                self.nodes.push(Node {
+                    id: decl.id.clone(),
+                    span: decl.id_span,
+                    plugin: self.registry.plugins[op.plugin].name.clone(),
+                    op: op.clone(),
+                    params,
+                    inputs,
+                    output_formats: Vec::new(),
+                });
+            }
+        }
+        // Node indices in edges refer to declaration order; when a node failed
+        // to resolve, the graph is not used, so gaps do not matter.
+    }
+
+    fn bind_op(&mut self, decl: &NodeDecl) -> Option<crate::loader::OpHandle> {
+        let (name, span) = decl.op.as_ref()?;
+        let providers = self.registry.providers(name);
+        if providers.is_empty() {
+            let mut p = Problem::error(
+                "mmpipe::unknown_op",
+                format!("unknown operator `{name}` in node `{}`", decl.id),
+                *span,
+                "no loaded plugin provides this operator",
+            );
+            p = if self.registry.ops.is_empty() {
+                let dirs: Vec<String> = self
+                    .registry
+                    .searched
+                    .iter()
+                    .map(|d| d.display().to_string())
+                    .collect();
+                p.with_help(format!(
+                    "no plugins were found; searched: {}. Put plugin libraries in one of these, or pass --plugin-dir / set MMPIPE_PLUGIN_PATH",
+                    dirs.join(", ")
+                ))
+            } else if let Some(s) = did_you_mean(name, self.registry.op_names()) {
+                p.with_help(format!("did you mean `{s}`?"))
+            } else {
+                p.with_help(format!(
+                    "available operators: {}",
+                    self.registry.op_names().collect::<Vec<_>>().join(", ")
+                ))
+            };
+            self.problems.push(p);
+            return None;
+        }
+        if let Some((pin, pin_span)) = &decl.plugin {
+            return match providers
+                .iter()
+                .find(|h| &self.registry.plugins[h.plugin].name == pin)
+            {
+                Some(h) => Some(h.clone()),
+                None => {
+                    let names: Vec<&str> = providers
+                        .iter()
+                        .map(|h| self.registry.plugins[h.plugin].name.as_str())
+                        .collect();
+                    self.problems.push(
+                        Problem::error(
+                            "mmpipe::unknown_plugin",
+                            format!("plugin `{pin}` does not provide operator `{name}`"),
+                            *pin_span,
+                            "no such provider",
+                        )
+                        .with_help(format!("`{name}` is provided by: {}", names.join(", "))),
+                    );
+                    None
+                }
+            };
+        }
+        if providers.len() > 1 {
+            let list: Vec<String> = providers
+                .iter()
+                .map(|h| {
+                    let p = &self.registry.plugins[h.plugin];
+                    format!("`{}` ({})", p.name, p.path.display())
+                })
+                .collect();
+            self.problems.push(
+                Problem::error(
+                    "mmpipe::ambiguous_op",
+                    format!(
+                        "operator `{name}` is provided by more than one plugin: {}",
+                        list.join(" and ")
+                    ),
+                    *span,
+                    "ambiguous",
+                )
+                .with_help(format!(
+                    "pin one in the node, e.g. plugin = \"{}\"",
+                    self.registry.plugins[providers[0].plugin].name
+                )),
+            );
+            return None;
+        }
+        Some(providers[0].clone())
+    }
+
+    fn check_params(
+        &mut self,
+        decl: &NodeDecl,
+        op: &crate::loader::OpHandle,
+    ) -> Option<Vec<(String, Value)>> {
+        let schema = &op.schema;
+        let mut ok = true;
+        let mut values: Vec<(String, Value)> = Vec::new();
+        for (key, value) in &decl.params {
+            match schema.find_param(&key.name) {
+                None => {
+                    ok = false;
+                    let mut p = Problem::error(
+                        "mmpipe::unknown_param",
+                        format!("operator `{}` has no parameter `{}`", schema.name, key.name),
+                        key.span,
+                        "unknown parameter",
+                    );
+                    let names = schema.params.iter().map(|p| p.name.as_str());
+                    p = match did_you_mean(&key.name, names.clone()) {
+                        Some(s) => p.with_help(format!("did you mean `{s}`?")),
+                        None if schema.params.is_empty() => {
+                            p.with_help(format!("`{}` takes no parameters", schema.name))
+                        }
+                        None => p.with_help(format!(
+                            "`{}` takes: {}",
+                            schema.name,
+                            names.collect::<Vec<_>>().join(", ")
+                        )),
+                    };
+                    self.problems.push(p);
+                }
+                Some(spec) => match self.check_value(spec, value) {
+                    Ok(v) => values.push((spec.name.clone(), v)),
+                    Err(p) => {
+                        ok = false;
+                        self.problems.push(p);
+                    }
+                },
+            }
+        }
+        let mut ordered = Vec::with_capacity(schema.params.len());
+        for spec in &schema.params {
+            match values.iter().position(|(n, _)| *n == spec.name) {
+                Some(i) => ordered.push(values.swap_remove(i)),
+                None => match &spec.default {
+                    Some(d) => ordered.push((spec.name.clone(), d.clone())),
+                    None if ok || !decl.params.iter().any(|(k, _)| k.name == spec.name) => {
+                        ok = false;
+                        let constraint = spec
+                            .ty
+                            .describe_constraint(&spec.name)
+                            .map(|c| format!(", {c}"))
+                            .unwrap_or_default();
+                        self.problems.push(
+                            Problem::error(
+                                "mmpipe::missing_param",
+                                format!(
+                                    "node `{}` ({}) is missing required parameter `{}`",
+                                    decl.id, schema.name, spec.name
+                                ),
+                                decl.id_span,
+                                "in this node",
+                            )
+                            .with_help(format!(
+                                "add `{} = ...` ({}{constraint}){}",
+                                spec.name,
+                                spec.ty.name(),
+                                if spec.doc.is_empty() {
+                                    String::new()
+                                } else {
+                                    format!(": {}", spec.doc)
+                                }
+                            )),
+                        );
+                    }
+                    None => {}
+                },
+            }
+        }
+        ok.then_some(ordered)
+    }
+
+    fn check_value(&self, spec: &ParamSpec, v: &SValue) -> Result<Value, Problem> {
+        let name = &spec.name;
+        let type_error = |expected: &str| {
+            let mut p = Problem::error(
+                "mmpipe::wrong_type",
+                format!("parameter `{name}` must be {expected}, found a {}", v.type_name()),
+                v.span,
+                format!("expected {expected}"),
+            );
+            if let Some(c) = spec.ty.describe_constraint(name) {
+                p = p.with_help(format!("allowed: {c}"));
+            }
+            p
+        };
+        let range_error = |shown: String| {
+            let constraint = spec.ty.describe_constraint(name).unwrap_or_default();
+            Problem::error(
+                "mmpipe::out_of_range",
+                format!("parameter `{name}` = {shown} is out of range"),
+                v.span,
+                format!("allowed: {constraint}"),
+            )
+            .with_help(format!("`{name}` must satisfy {constraint}"))
+        };
+        match &spec.ty {
+            ParamType::Bool => match v.kind {
+                SKind::Bool(b) => Ok(Value::Bool(b)),
+                _ => Err(type_error("a boolean")),
+            },
+            ParamType::Int { min, max } => match v.kind {
+                SKind::Int(i) => {
+                    if min.is_some_and(|m| i < m) || max.is_some_and(|m| i > m) {
+                        Err(range_error(i.to_string()))
+                    } else {
+                        Ok(Value::Int(i))
+                    }
+                }
+                _ => Err(type_error("an integer")),
+            },
+            ParamType::Float {
+                min,
+                max,
+                min_exclusive,
+                max_exclusive,
+            } => {
+                let x = match v.kind {
+                    SKind::Int(i) => i as f64,
+                    SKind::Float(f) => f,
+                    _ => return Err(type_error("a number")),
+                };
+                if !x.is_finite() {
+                    return Err(Problem::error(
+                        "mmpipe::not_finite",
+                        format!("parameter `{name}` must be a finite number, found {x}"),
+                        v.span,
+                        "not finite",
+                    ));
+                }
+                let below = min.is_some_and(|m| if *min_exclusive { x <= m } else { x < m });
+                let above = max.is_some_and(|m| if *max_exclusive { x >= m } else { x > m });
+                if below || above {
+                    Err(range_error(mmpipe_plugin_api::schema::format_float(x)))
+                } else {
+                    Ok(Value::Float(x))
+                }
+            }
+            ParamType::Str => v
+                .as_str()
+                .map(|s| Value::Str(s.to_string()))
+                .ok_or_else(|| type_error("a string")),
+            ParamType::Enum(values) => {
+                let s = v.as_str().ok_or_else(|| type_error("a string"))?;
+                if values.iter().any(|x| x == s) {
+                    Ok(Value::Str(s.to_string()))
+                } else {
+                    let mut p = Problem::error(
+                        "mmpipe::bad_enum",
+                        format!("parameter `{name}` cannot be \"{s}\""),
+                        v.span,
+                        spec.ty.describe_constraint(name).unwrap_or_default(),
+                    );
+                    if let Some(close) = did_you_mean(s, values.iter().map(String::as_str)) {
+                        p = p.with_help(format!("did you mean \"{close}\"?"));
+                    }
+                    Err(p)
+                }
+            }
+            ParamType::StructuringElement => {
+                let value = to_value(v)?;
+                StructuringElement::parse(&value).map(|_| value).map_err(|e| {
+                    Problem::error("mmpipe::bad_se", format!("parameter `{name}`: {e}"), v.span, "invalid structuring element")
+                        .with_help("write square:n, rect:WxH, cross:n (odd sizes), disk:r, or a 0/1 matrix with odd sides")
+                })
+            }
+            ParamType::Point => match &v.kind {
+                SKind::Array(items) if items.len() == 2 => {
+                    let coords: Option<Vec<i64>> = items
+                        .iter()
+                        .map(|i| match i.kind {
+                            SKind::Int(x) => Some(x),
+                            _ => None,
+                        })
+                        .collect();
+                    coords
+                        .map(|c| Value::List(vec![Value::Int(c[0]), Value::Int(c[1])]))
+                        .ok_or_else(|| type_error("a point [x, y] of integers"))
+                }
+                _ => Err(type_error("a point [x, y] of integers")),
+            },
+            ParamType::FloatList { min, max } => {
+                let SKind::Array(items) = &v.kind else {
+                    return Err(type_error("a list of numbers"));
+                };
+                if items.is_empty() {
+                    return Err(Problem::error(
+                        "mmpipe::empty_list",
+                        format!("parameter `{name}` is an empty list"),
+                        v.span,
+                        "needs at least one value",
+                    ));
+                }
+                let mut out = Vec::with_capacity(items.len());
+                for item in items {
+                    let x = match item.kind {
+                        SKind::Int(i) => i as f64,
+                        SKind::Float(f) => f,
+                        _ => return Err(type_error("a list of numbers")),
+                    };
+                    if !x.is_finite() || min.is_some_and(|m| x < m) || max.is_some_and(|m| x > m) {
+                        let constraint = spec.ty.describe_constraint(name).unwrap_or_default();
+                        return Err(Problem::error(
+                            "mmpipe::out_of_range",
+                            format!("an item of `{name}` is out of range: {x}"),
+                            item.span,
+                            format!("allowed: {constraint}"),
+                        ));
+                    }
+                    out.push(Value::Float(x));
+                }
+                Ok(Value::List(out))
+            }
+            ParamType::InputPath => {
+                let s = v.as_str().ok_or_else(|| type_error("a file path"))?;
+                let path = clean(&self.base_dir.join(s));
+                if !path.is_file() {
+                    return Err(Problem::error(
+                        "mmpipe::input_missing",
+                        format!("input file {} does not exist", path.display()),
+                        v.span,
+                        "no such file",
+                    )
+                    .with_help("relative paths are resolved against the pipeline file's folder"));
+                }
+                Ok(Value::Str(path.to_string_lossy().into_owned()))
+            }
+            ParamType::OutputPath => {
+                let s = v.as_str().ok_or_else(|| type_error("a file path"))?;
+                let path = clean(&self.output_dir.join(s));
+                if path.is_dir() || s.ends_with('/') {
+                    return Err(Problem::error(
+                        "mmpipe::output_is_dir",
+                        format!("cannot write {}: it is a folder", path.display()),
+                        v.span,
+                        "a folder",
+                    ));
+                }
+                let parent = path.parent().map(Path::to_path_buf).unwrap_or_default();
+                // Folders below the output folder are created before the run;
+                // anywhere else the folder must already exist.
+                if !parent.is_dir() && !path.starts_with(self.output_dir) {
+                    return Err(Problem::error(
+                        "mmpipe::output_dir_missing",
+                        format!(
+                            "cannot write {}: folder {} does not exist",
+                            path.display(),
+                            parent.display()
+                        ),
+                        v.span,
+                        "folder missing",
+                    )
+                    .with_help("create the folder first, or write below the pipeline's output_dir"));
+                }
+                Ok(Value::Str(path.to_string_lossy().into_owned()))
+            }
+            ParamType::Choice(variants) => {
+                let describe = || spec.ty.describe_constraint(name).unwrap_or_default();
+                match &v.kind {
+                    SKind::Str(s) => match variants.iter().find(|x| &x.name == s) {
+                        Some(var) if var.value.is_none() => Ok(Value::Str(s.clone())),
+                        Some(_) => Err(Problem::error(
+                            "mmpipe::bad_choice",
+                            format!("`{s}` needs a value: write {{ {s} = <number> }}"),
+                            v.span,
+                            describe(),
+                        )),
+                        None => Err(Problem::error(
+                            "mmpipe::bad_choice",
+                            format!("parameter `{name}` cannot be \"{s}\""),
+                            v.span,
+                            describe(),
+                        )),
+                    },
+                    SKind::Table(entries) if entries.len() == 1 => {
+                        let (key, val) = &entries[0];
+                        let Some(var) = variants.iter().find(|x| x.name == key.name) else {
+                            return Err(Problem::error(
+                                "mmpipe::bad_choice",
+                                format!("parameter `{name}` has no variant `{}`", key.name),
+                                key.span,
+                                describe(),
+                            ));
+                        };
+                        let Some((lo, hi)) = var.value else {
+                            return Err(Problem::error(
+                                "mmpipe::bad_choice",
+                                format!("`{}` takes no value: write \"{}\"", var.name, var.name),
+                                v.span,
+                                describe(),
+                            ));
+                        };
+                        let x = match val.kind {
+                            SKind::Int(i) => i as f64,
+                            SKind::Float(f) => f,
+                            _ => return Err(type_error("a number")),
+                        };
+                        if !x.is_finite() || lo.is_some_and(|m| x < m) || hi.is_some_and(|m| x > m) {
+                            let range = match (lo, hi) {
+                                (Some(a), Some(b)) => format!("{a} <= {} <= {b}", var.name),
+                                (Some(a), None) => format!("{} >= {a}", var.name),
+                                (None, Some(b)) => format!("{} <= {b}", var.name),
+                                (None, None) => "finite".to_string(),
+                            };
+                            return Err(Problem::error(
+                                "mmpipe::out_of_range",
+                                format!("`{}` = {x} is out of range", var.name),
+                                val.span,
+                                format!("allowed: {range}"),
+                            ));
+                        }
+                        Ok(Value::Table(vec![(var.name.clone(), Value::Float(x))]))
+                    }
+                    _ => Err(type_error("a variant name or a one-entry table")),
+                }
+            }
+        }
+    }
+
+    fn check_inputs(
+        &mut self,
+        decl: &NodeDecl,
+        op: &crate::loader::OpHandle,
+        bound: &[Option<crate::loader::OpHandle>],
+    ) -> Option<Vec<Option<Edge>>> {
+        let schema = &op.schema;
+        let mut ok = true;
+        let mut edges: Vec<Option<Edge>> = vec![None; schema.inputs.len()];
+        let mut spans: Vec<Option<Span>> = vec![None; schema.inputs.len()];
+        for input in &decl.inputs {
+            let port_index = match &input.port {
+                PortSel::Named(name) => schema.input_index(name),
+                PortSel::Position(i) => (*i < schema.inputs.len()).then_some(*i),
+            };
+            let Some(port_index) = port_index else {
+                ok = false;
+                let p = match &input.port {
+                    PortSel::Named(name) => {
+                        let mut p = Problem::error(
+                            "mmpipe::unknown_port",
+                            format!("operator `{}` has no input port `{name}`", schema.name),
+                            input.port_span,
+                            "unknown input port",
+                        );
+                        let names = schema.inputs.iter().map(|p| p.name.as_str());
+                        p = match did_you_mean(name, names.clone()) {
+                            Some(s) => p.with_help(format!("did you mean `{s}`?")),
+                            None if schema.inputs.is_empty() => {
+                                p.with_help(format!("`{}` takes no inputs", schema.name))
+                            }
+                            None => {
+                                p.with_help(format!("input ports: {}", names.collect::<Vec<_>>().join(", ")))
+                            }
+                        };
+                        p
+                    }
+                    PortSel::Position(i) => Problem::error(
+                        "mmpipe::unknown_port",
+                        format!(
+                            "operator `{}` has {} input port(s), this is input #{}",
+                            schema.name,
+                            schema.inputs.len(),
+                            i + 1
+                        ),
+                        input.port_span,
+                        "too many inputs",
+                    ),
+                };
+                self.problems.push(p);
+                continue;
+            };
+            if let Some(prev) = spans[port_index] {
+                ok = false;
+                self.problems.push(
+                    Problem::error(
+                        "mmpipe::duplicate_input",
+                        format!(
+                            "input `{}` of node `{}` is connected twice",
+                            schema.inputs[port_index].name, decl.id
+                        ),
+                        input.port_span,
+                        "second connection",
+                    )
+                    .with_label(prev, "first connection"),
+                );
+                continue;
+            }
+            spans[port_index] = Some(input.from.span);
+            let from = &input.from;
+            let Some(producer_index) = self.doc.nodes.iter().position(|n| n.id == from.node) else {
+                ok = false;
+                let mut p = Problem::error(
+                    "mmpipe::unknown_node",
+                    format!(
+                        "node `{}` takes input from `{}`, which is not a node of this pipeline",
+                        decl.id, from.node
+                    ),
+                    from.span,
+                    "unknown node",
+                );
+                if let Some(s) = did_you_mean(&from.node, self.doc.nodes.iter().map(|n| n.id.as_str())) {
+                    p = p.with_help(format!("did you mean `{s}`?"));
+                }
+                self.problems.push(p);
+                continue;
+            };
+            let Some(producer_op) = &bound[producer_index] else {
+                ok = false; // its own problem is already reported
+                continue;
+            };
+            let producer = &producer_op.schema;
+            let out_index = match &from.port {
+                Some(port) => match producer.output_index(port) {
+                    Some(i) => i,
+                    None => {
+                        ok = false;
+                        let names: Vec<&str> = producer.outputs.iter().map(|p| p.name.as_str()).collect();
+                        let mut p = Problem::error(
+                            "mmpipe::unknown_port",
+                            format!(
+                                "node `{}` ({}) has no output port `{port}`",
+                                from.node, producer.name
+                            ),
+                            from.span,
+                            "unknown output port",
+                        );
+                        p = match did_you_mean(port, names.iter().copied()) {
+                            Some(s) => p.with_help(format!("did you mean `{}.{s}`?", from.node)),
+                            None if names.is_empty() => {
+                                p.with_help(format!("`{}` has no outputs", producer.name))
+                            }
+                            None => p.with_help(format!("output ports: {}", names.join(", "))),
+                        };
+                        self.problems.push(p);
+                        continue;
+                    }
+                },
+                None => match producer.outputs.len() {
+                    1 => 0,
+                    0 => {
+                        ok = false;
+                        self.problems.push(Problem::error(
+                            "mmpipe::unknown_port",
+                            format!(
+                                "node `{}` ({}) has no outputs to connect",
+                                from.node, producer.name
+                            ),
+                            from.span,
+                            "produces nothing",
+                        ));
+                        continue;
+                    }
+                    _ => {
+                        ok = false;
+                        let names: Vec<&str> = producer.outputs.iter().map(|p| p.name.as_str()).collect();
+                        self.problems.push(
+                            Problem::error(
+                                "mmpipe::ambiguous_port",
+                                format!("node `{}` ({}) has several outputs", from.node, producer.name),
+                                from.span,
+                                "which output?",
+                            )
+                            .with_help(format!(
+                                "write one of: {}",
+                                names
+                                    .iter()
+                                    .map(|n| format!("\"{}.{n}\"", from.node))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            )),
+                        );
+                        continue;
+                    }
+                },
+            };
+            let out_kind = &producer.outputs[out_index].kind;
+            let in_kind = &schema.inputs[port_index].kind;
+            if out_kind.name() != in_kind.name() {
+                ok = false;
+                self.problems.push(Problem::error(
+                    "mmpipe::type_mismatch",
+                    format!(
+                        "type mismatch: `{}.{}` ({}) produces {}, but input `{}` of node `{}` ({}) takes {}",
+                        from.node,
+                        producer.outputs[out_index].name,
+                        producer.name,
+                        out_kind.describe(),
+                        schema.inputs[port_index].name,
+                        decl.id,
+                        schema.name,
+                        in_kind.describe()
+                    ),
+                    from.span,
+                    format!("{} here", out_kind.name()),
+                ));
+                continue;
+            }
+            edges[port_index] = Some(Edge {
+                node: producer_index,
+                port: out_index,
+                span: from.span,
+            });
+        }
+        for (i, port) in schema.inputs.iter().enumerate() {
+            if edges[i].is_none() && spans[i].is_none() && !port.optional {
+                ok = false;
+                let mut p = Problem::error(
+                    "mmpipe::unconnected_input",
+                    format!(
+                        "input `{}` of node `{}` ({}) is not connected",
+                        port.name, decl.id, schema.name
+                    ),
+                    decl.id_span,
+                    "in this node",
+                );
+                p = p.with_help(format!("add inputs = {{ {} = \"<node>\" }}", port.name));
+                self.problems.push(p);
+            }
+        }
+        ok.then_some(edges)
+    }
+}
+
+fn to_value(v: &SValue) -> Result<Value, Problem> {
+    Ok(match &v.kind {
+        SKind::Bool(b) => Value::Bool(*b),
+        SKind::Int(i) => Value::Int(*i),
+        SKind::Float(f) => Value::Float(*f),
+        SKind::Str(s) => Value::Str(s.clone()),
+        SKind::Datetime(_) => {
+            return Err(Problem::error(
+                "mmpipe::wrong_type",
+                "dates are not valid parameter values",
+                v.span,
+                "a date",
+            ))
+        }
+        SKind::Array(items) => Value::List(items.iter().map(to_value).collect::<Result<_, _>>()?),
+        SKind::Table(entries) => Value::Table(
+            entries
+                .iter()
+                .map(|(k, v)| Ok((k.name.clone(), to_value(v)?)))
+                .collect::<Result<_, Problem>>()?,
+        ),
+    })
+}
+
+/// Reports every cycle's chain (`a → b → c → a`).
+fn check_cycles(graph: &Graph, problems: &mut Vec<Problem>) {
+    // Iterative DFS with colours; edges go from producer to consumer.
+    let n = graph.nodes.len();
+    let mut consumers: Vec<Vec<(usize, Span)>> = vec![Vec::new(); n];
+    for (i, node) in graph.nodes.iter().enumerate() {
+        for e in node.inputs.iter().flatten() {
+            consumers[e.node].push((i, e.span));
+        }
+    }
+    let mut colour = vec![0u8; n]; // 0 new, 1 on stack, 2 done
+    let mut reported: BTreeSet<Vec<usize>> = BTreeSet::new();
+    for start in 0..n {
+        if colour[start] != 0 {
+            continue;
+        }
+        let mut stack: Vec<(usize, usize)> = vec![(start, 0)];
+        colour[start] = 1;
+        while let Some(&mut (node, ref mut next)) = stack.last_mut() {
+            if *next < consumers[node].len() {
+                let (succ, span) = consumers[node][*next];
+                *next += 1;
+                match colour[succ] {
+                    0 => {
+                        colour[succ] = 1;
+                        stack.push((succ, 0));
+                    }
+                    1 => {
+                        let pos = stack.iter().position(|(s, _)| *s == succ).unwrap_or(0);
+                        let mut chain: Vec<usize> = stack[pos..].iter().map(|(s, _)| *s).collect();
+                        let mut key = chain.clone();
+                        key.sort_unstable();
+                        if reported.insert(key) {
+                            chain.push(succ);
+                            let names: Vec<&str> =
+                                chain.iter().map(|&i| graph.nodes[i].id.as_str()).collect();
+                            let message = if chain.len() == 2 {
+                                format!("node `{}` takes its own output as input", names[0])
+                            } else {
+                                format!("the pipeline has a cycle: {}", names.join(" → "))
+                            };
+                            problems.push(
+                                Problem::error("mmpipe::cycle", message, span, "this input closes the cycle")
+                                    .with_help("a pipeline is a directed acyclic graph: remove one of these connections"),
+                            );
+                        }
+                    }
+                    _ => {}
+                }
+            } else {
+                colour[node] = 2;
+                stack.pop();
+            }
+        }
+    }
+}
+
+/// Propagates possible image formats along the graph (in topological
+/// order) and reports edges whose producer can never produce a format the
+/// consumer accepts.
+fn check_formats(graph: &mut Graph, _doc: &Document, problems: &mut Vec<Problem>) {
+    let Ok(order) = graph.topological_order() else {
+        return;
+    };
+    let mut formats: Vec<Vec<Vec<PixelFormat>>> = graph.nodes.iter().map(|_| Vec::new()).collect();
+    for &i in &order {
+        let node = &graph.nodes[i];
+        let schema = &node.op.schema;
+        let mut input_formats: Vec<Option<Vec<PixelFormat>>> = Vec::with_capacity(schema.inputs.len());
+        for (port, edge) in schema.inputs.iter().zip(&node.inputs) {
+            let accepted = match &port.kind {
+                PortKind::Image(f) => f.clone(),
+                _ => {
+                    input_formats.push(None);
+                    continue;
+                }
+            };
+            let Some(edge) = edge else {
+                input_formats.push(None);
+                continue;
+            };
+            let produced = formats[edge.node].get(edge.port).cloned().unwrap_or_default();
+            let possible: Vec<PixelFormat> = produced
+                .iter()
+                .copied()
+                .filter(|f| accepted.contains(f))
+                .collect();
+            if possible.is_empty() && !produced.is_empty() {
+                let producer = &graph.nodes[edge.node];
+                let out_port = &producer.op.schema.outputs[edge.port];
+                problems.push(Problem::error(
+                    "mmpipe::type_mismatch",
+                    format!(
+                        "type mismatch: `{}.{}` ({}) produces {}, but input `{}` of node `{}` ({}) accepts {}",
+                        producer.id,
+                        out_port.name,
+                        producer.op.schema.name,
+                        PortKind::Image(produced.clone()).describe(),
+                        port.name,
+                        node.id,
+                        schema.name,
+                        PortKind::Image(accepted).describe()
+                    ),
+                    edge.span,
+                    "incompatible pixel format",
+                ));
+            }
+            input_formats.push(Some(possible));
+        }
+        let outputs: Vec<Vec<PixelFormat>> = schema
+            .outputs
+            .iter()
+            .map(|port| {
+                let PortKind::Image(declared) = &port.kind else {
+                    return Vec::new();
+                };
+                let same = port
+                    .same_format_as
+                    .as_ref()
+                    .and_then(|p| schema.input_index(p))
+                    .and_then(|i| input_formats[i].clone());
+                let from_param = port
+                    .format_param
+                    .as_ref()
+                    .and_then(|p| node.params.iter().find(|(n, _)| n == p))
+                    .and_then(|(_, v)| v.as_str())
+                    .and_then(PixelFormat::from_name);
+                match (from_param, same) {
+                    (Some(f), _) => vec![f],
+                    (None, Some(s)) => s.into_iter().filter(|f| declared.contains(f)).collect(),
+                    (None, None) => declared.clone(),
+                }
+            })
+            .collect();
+        formats[i] = outputs;
+    }
+    for (node, f) in graph.nodes.iter_mut().zip(formats) {
+        node.output_formats = f;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clean;
+    use std::path::Path;
+
+    #[test]
+    fn paths_are_cleaned_lexically() {
+        assert_eq!(clean(Path::new("/a/b/../c/./d")), Path::new("/a/c/d"));
+        assert_eq!(clean(Path::new("/a/../../b")), Path::new("/b"));
+        assert_eq!(clean(Path::new("x/../../y")), Path::new("../y"));
+    }
+}
