@@ -1,0 +1,293 @@
+//! Synthetic images with exact ground truth.
+//!
+//! The shipped pipelines must run on a fresh clone with nothing downloaded,
+//! and segmentation needs an ideal answer to measure against. The `scene`
+//! operator draws one: objects (ellipses and rectangles) of several grey
+//! levels on a shaded background, with Gaussian noise, and outputs both the
+//! image and the exact object mask. Everything derives from a seed through a
+//! fixed pseudo-random generator, so the same parameters give the same
+//! pixels on every machine.
+
+use mmpipe_plugin_api::{Image, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext};
+
+/// SplitMix64: tiny, fast and fully specified, so scenes are reproducible
+/// across platforms and versions.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// A generator from a seed.
+    pub fn new(seed: u64) -> Self {
+        SplitMix64(seed)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next_f64()
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.next_f64().max(f64::MIN_POSITIVE);
+        let u2 = self.next_f64();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// Parameters of a scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneParams {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Seed of the generator.
+    pub seed: u64,
+    /// Number of objects.
+    pub objects: usize,
+    /// Standard deviation of the additive noise, in grey levels.
+    pub noise: f64,
+    /// Peak-to-peak amplitude of the background shading, in grey levels.
+    pub shading: f64,
+}
+
+enum Shape {
+    Ellipse {
+        cx: f64,
+        cy: f64,
+        rx: f64,
+        ry: f64,
+        cos: f64,
+        sin: f64,
+    },
+    Rect {
+        x0: f64,
+        y0: f64,
+        x1: f64,
+        y1: f64,
+    },
+}
+
+impl Shape {
+    fn contains(&self, x: f64, y: f64) -> bool {
+        match *self {
+            Shape::Ellipse {
+                cx,
+                cy,
+                rx,
+                ry,
+                cos,
+                sin,
+            } => {
+                let (dx, dy) = (x - cx, y - cy);
+                let (u, v) = (dx * cos + dy * sin, -dx * sin + dy * cos);
+                (u / rx).powi(2) + (v / ry).powi(2) <= 1.0
+            }
+            Shape::Rect { x0, y0, x1, y1 } => x >= x0 && x < x1 && y >= y0 && y < y1,
+        }
+    }
+}
+
+/// Draws a scene: returns the grey image and the object mask (255 inside an
+/// object, 0 elsewhere).
+pub fn draw_scene(p: &SceneParams) -> (Image<u8>, Image<u8>) {
+    let mut rng = SplitMix64::new(p.seed);
+    let (w, h) = (p.width as f64, p.height as f64);
+    let size = w.min(h);
+    // Objects are bright or dark against a mid-grey background, so both
+    // polarities of the morphological Laplacian occur.
+    let shapes: Vec<(Shape, f64)> = (0..p.objects)
+        .map(|i| {
+            let level = if i % 2 == 0 {
+                rng.range(170.0, 230.0)
+            } else {
+                rng.range(20.0, 70.0)
+            };
+            let shape = if rng.next_f64() < 0.6 {
+                let angle = rng.range(0.0, std::f64::consts::PI);
+                Shape::Ellipse {
+                    cx: rng.range(0.1 * w, 0.9 * w),
+                    cy: rng.range(0.1 * h, 0.9 * h),
+                    rx: rng.range(0.04, 0.14) * size,
+                    ry: rng.range(0.04, 0.14) * size,
+                    cos: angle.cos(),
+                    sin: angle.sin(),
+                }
+            } else {
+                let (x0, y0) = (rng.range(0.05 * w, 0.8 * w), rng.range(0.05 * h, 0.8 * h));
+                Shape::Rect {
+                    x0,
+                    y0,
+                    x1: x0 + rng.range(0.06, 0.18) * size,
+                    y1: y0 + rng.range(0.06, 0.18) * size,
+                }
+            };
+            (shape, level)
+        })
+        .collect();
+    let mut image = Image::<u8>::new(p.width, p.height);
+    let mut mask = Image::<u8>::new(p.width, p.height);
+    let angle = rng.range(0.0, std::f64::consts::TAU);
+    let (gx, gy) = (angle.cos(), angle.sin());
+    for y in 0..p.height {
+        for x in 0..p.width {
+            let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+            // Linear shading across the frame, centred on grey 120.
+            let t = ((fx / w - 0.5) * gx + (fy / h - 0.5) * gy) * p.shading;
+            let mut level = 120.0 + t;
+            let mut inside = false;
+            for (shape, object_level) in &shapes {
+                if shape.contains(fx, fy) {
+                    level = object_level + 0.5 * t;
+                    inside = true;
+                }
+            }
+            let value = level + p.noise * rng.normal();
+            image.pixels_mut()[y * p.width + x] = value.round().clamp(0.0, 255.0) as u8;
+            mask.pixels_mut()[y * p.width + x] = if inside { 255 } else { 0 };
+        }
+    }
+    (image, mask)
+}
+
+/// The `scene` operator.
+#[derive(Debug, Default)]
+pub struct Scene;
+
+impl Operator for Scene {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            "scene",
+            "A synthetic scene of grey objects with its exact object mask",
+        )
+        .description(
+            "Draws ellipses and rectangles, alternately brighter and darker than a linearly shaded \
+                 background, adds Gaussian noise, and outputs the image together with the exact mask of the \
+                 objects: test data with a known ideal segmentation. The same parameters always give the \
+                 same pixels.",
+        )
+        .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("The noisy grey image."))
+        .output(
+            PortSpec::image("ideal", &[PixelFormat::Gray8])
+                .doc("Object mask: 255 inside objects, 0 elsewhere."),
+        )
+        .param(
+            ParamSpec::int("width", Some(1), Some(1 << 16))
+                .default(512)
+                .unit("px")
+                .doc("Image width."),
+        )
+        .param(
+            ParamSpec::int("height", Some(1), Some(1 << 16))
+                .default(512)
+                .unit("px")
+                .doc("Image height."),
+        )
+        .param(
+            ParamSpec::int("seed", Some(0), None)
+                .default(1)
+                .doc("Seed of the pseudo-random generator."),
+        )
+        .param(
+            ParamSpec::int("objects", Some(0), Some(1000))
+                .default(12)
+                .doc("Number of objects."),
+        )
+        .param(
+            ParamSpec::float("noise", Some(0.0), Some(128.0))
+                .default(8.0)
+                .unit("grey level")
+                .doc("Standard deviation of the additive Gaussian noise."),
+        )
+        .param(
+            ParamSpec::float("shading", Some(0.0), Some(255.0))
+                .default(40.0)
+                .unit("grey level")
+                .doc("Peak-to-peak amplitude of the linear background shading."),
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let params = SceneParams {
+            width: ctx.i64("width")? as usize,
+            height: ctx.i64("height")? as usize,
+            seed: ctx.i64("seed")? as u64,
+            objects: ctx.i64("objects")? as usize,
+            noise: ctx.f64("noise")?,
+            shading: ctx.f64("shading")?,
+        };
+        let pixels = params.width as u64 * params.height as u64;
+        if pixels > ctx.max_pixels() {
+            return Err(OpError::limit(format!(
+                "a {}x{} scene has {pixels} pixels, above the limit of {}",
+                params.width,
+                params.height,
+                ctx.max_pixels()
+            )));
+        }
+        let (image, mask) = draw_scene(&params);
+        for (port, src) in [("image", &image), ("ideal", &mask)] {
+            let mut out = ctx.alloc::<u8>(port, params.width, params.height)?;
+            for y in 0..params.height {
+                out.row_mut(y)
+                    .copy_from_slice(&src.pixels()[y * params.width..(y + 1) * params.width]);
+            }
+        }
+        Ok(())
+    }
+}
+
+mmpipe_plugin_api::export_plugin! {
+    name: "synth",
+    version: env!("CARGO_PKG_VERSION"),
+    operators: [Scene],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmpipe_plugin_api::{testing, Value};
+
+    #[test]
+    fn scenes_are_reproducible_and_masks_binary() {
+        let run = || {
+            testing::run(
+                &Scene,
+                &[],
+                &[
+                    ("width", Value::Int(64)),
+                    ("height", Value::Int(48)),
+                    ("seed", Value::Int(7)),
+                ],
+            )
+            .unwrap()
+        };
+        let (a, b) = (run(), run());
+        assert_eq!(a.image("image"), b.image("image"));
+        let mask = a.image("ideal").as_gray8().unwrap().clone();
+        assert_eq!((mask.width(), mask.height()), (64, 48));
+        assert!(mask.pixels().iter().all(|&m| m == 0 || m == 255));
+        assert!(mask.pixels().contains(&255), "some object is visible");
+    }
+
+    #[test]
+    fn the_generator_is_pinned() {
+        // Changing the generator would silently change every shipped digest.
+        let mut rng = SplitMix64::new(0);
+        assert_eq!(rng.next_u64(), 0xE220_A839_7B1D_CDAF);
+    }
+}
