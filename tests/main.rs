@@ -1,1 +1,14 @@
+//! The integration tests: one binary, driving the `mmpipe` command the way a
+//! user does, with the plugins loaded from shared libraries.
+//!
+//! Tests that need `../shared` (oracle fixtures, real data) say loudly when
+//! it is missing and pass without checking; every other test always runs.
 
+mod support;
+
+mod cli;
+mod diagnostics;
+mod fixtures;
+mod pipelines;
+mod plugins;
+mod regression;

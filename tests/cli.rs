@@ -1,0 +1,168 @@
+//! The command line: plugin discovery, `plugins`, `inspect`, `apply`.
+
+use crate::support::{mmpipe, run, temp_dir};
+
+#[test]
+fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
+    let (code, out, err) = run(mmpipe().arg("plugins"));
+    assert_eq!(code, 0, "{err}");
+    for (plugin, ops) in [
+        ("io", "load, save"),
+        ("filters", "gaussian"),
+        ("morphology", "erode, dilate"),
+        ("synth", "scene"),
+    ] {
+        let block = out
+            .split("\n\n")
+            .next()
+            .unwrap()
+            .split(&format!("{plugin} 0.1.0\n"))
+            .nth(1)
+            .unwrap_or_else(|| panic!("plugin {plugin} listed:\n{out}"));
+        let lib = format!(
+            "{}mmpipe_{plugin}{}",
+            std::env::consts::DLL_PREFIX,
+            std::env::consts::DLL_SUFFIX
+        );
+        let lines: Vec<&str> = block.lines().take(3).collect();
+        assert!(
+            lines[0].contains("file:") && lines[0].ends_with(&lib),
+            "{plugin}: {lines:?}"
+        );
+        assert!(lines[1].contains("ABI:        1.0"), "{plugin}: {lines:?}");
+        assert!(lines[2].ends_with(ops), "{plugin}: {lines:?}");
+    }
+}
+
+#[test]
+fn inspect_prints_ports_and_parameter_schema() {
+    for op in ["erode", "dilate", "gaussian", "load", "save", "scene"] {
+        let (code, out, err) = run(mmpipe().args(["inspect", op]));
+        assert_eq!(code, 0, "{err}");
+        let out: String = out
+            .lines()
+            .map(|l| {
+                if l.starts_with("file: ") {
+                    "file: [library path]"
+                } else {
+                    l
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        insta::assert_snapshot!(format!("inspect_{op}"), out);
+    }
+}
+
+#[test]
+fn inspect_suggests_a_near_operator_name() {
+    let (code, _, err) = run(mmpipe().args(["inspect", "erod"]));
+    assert_eq!(code, 2);
+    assert!(err.contains("did you mean `erode`?"), "{err}");
+}
+
+/// The binary on its own, with no plugin folder beside it, must refuse an
+/// operator and say where it looked.
+#[test]
+fn binary_without_plugins_lists_the_folders_it_searched() {
+    let dir = temp_dir("lonely-binary");
+    let exe = dir.join("mmpipe");
+    std::fs::copy(env!("CARGO_BIN_EXE_mmpipe"), &exe).unwrap();
+    let input = dir.join("in.pgm");
+    std::fs::write(&input, b"P5\n2 2\n255\n\x00\x01\x02\x03").unwrap();
+    let out = dir.join("out.png");
+    let mut cmd = std::process::Command::new(&exe);
+    cmd.env("NO_COLOR", "1")
+        .env_remove("MMPIPE_PLUGIN_PATH")
+        .current_dir(&dir);
+    cmd.args(["apply", "erode", "--in"])
+        .arg(&input)
+        .arg("--out")
+        .arg(&out);
+    let (code, _, err) = run(&mut cmd);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("unknown operator `erode`"), "{err}");
+    assert!(err.contains("no plugins were found; searched:"), "{err}");
+    assert!(err.contains(&dir.join("plugins").display().to_string()), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn apply_reads_params_as_toml_or_strings_and_writes_the_output() {
+    let dir = temp_dir("apply-basic");
+    let input = dir.join("in.pgm");
+    // 3x3 with a single bright pixel in the middle.
+    std::fs::write(&input, b"P5\n3 3\n255\n\x00\x00\x00\x00\xff\x00\x00\x00\x00").unwrap();
+    let out = dir.join("out.pgm");
+    let (code, _, err) = run(mmpipe()
+        .args(["apply", "dilate", "--in"])
+        .arg(format!("image={}", input.display()))
+        .args(["--param", "se=cross:3", "--out"])
+        .arg(&out));
+    assert_eq!(code, 0, "{err}");
+    let px = crate::support::read_image(&out);
+    assert_eq!(px.data, [0.0, 255.0, 0.0, 255.0, 255.0, 255.0, 0.0, 255.0, 0.0]);
+}
+
+#[test]
+fn apply_reports_a_bad_param_with_a_caret() {
+    let dir = temp_dir("apply-bad-param");
+    let input = dir.join("in.pgm");
+    std::fs::write(&input, b"P5\n1 1\n255\n\x07").unwrap();
+    let (code, _, err) = run(mmpipe()
+        .args(["apply", "erode", "--in"])
+        .arg(&input)
+        .args(["--param", "se=square:4", "--out"])
+        .arg(dir.join("o.png")));
+    assert_eq!(code, 2);
+    assert!(err.contains("must be odd"), "{err}");
+    assert!(err.contains("se = \"square:4\""), "{err}");
+    assert!(!dir.join("o.png").exists());
+}
+
+#[test]
+fn results_are_bit_identical_whatever_the_thread_count() {
+    let mut digests = Vec::new();
+    for threads in ["1", "2", "7"] {
+        let dir = temp_dir(&format!("threads-{threads}"));
+        let (code, _, err) = run(mmpipe()
+            .args([
+                "run",
+                "pipelines/smooth-erode-dilate.toml",
+                "--threads",
+                threads,
+                "--output-dir",
+            ])
+            .arg(&dir)
+            .args(["--set", "scene.width=301", "--set", "scene.height=203"]));
+        assert_eq!(code, 0, "{err}");
+        let files: Vec<Vec<u8>> = ["scene.png", "smooth.png", "eroded.png", "dilated.png"]
+            .iter()
+            .map(|f| std::fs::read(dir.join(f)).unwrap())
+            .collect();
+        digests.push(files);
+    }
+    assert_eq!(digests[0], digests[1]);
+    assert_eq!(digests[0], digests[2]);
+}
+
+#[test]
+fn profile_prints_every_node_and_the_total() {
+    let dir = temp_dir("profile");
+    let (code, _, err) = run(mmpipe()
+        .args([
+            "run",
+            "pipelines/smooth-erode-dilate.toml",
+            "--profile",
+            "--output-dir",
+        ])
+        .arg(&dir));
+    assert_eq!(code, 0, "{err}");
+    for node in ["scene", "smooth", "eroded", "dilated", "save_dilated"] {
+        assert!(
+            err.lines().any(|l| l.starts_with(node)),
+            "{node} missing in:\n{err}"
+        );
+    }
+    assert!(err.contains("total "), "{err}");
+}
