@@ -145,3 +145,95 @@ fn the_plugin_guide_shows_the_tested_plugin() {
     );
     let _ = test_plugins();
 }
+
+#[test]
+fn scalars_tables_and_paths_cross_the_abi_both_ways() {
+    let plugins = plugin_dir_with("values", &["values"]);
+    let dir = temp_dir("values-run");
+    write_gray(&dir.join("in.pgm"), 3, 2, |x, y| (10 * (x + 3 * y)) as u8);
+    let (code, out, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .args(["apply", "stats", "--json", "--in"])
+        .arg(dir.join("in.pgm")));
+    assert_eq!(code, 0, "{err}");
+    let json: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(json["mean"], 25.0);
+    assert_eq!(json["summary"]["value"], serde_json::json!([0, 50]));
+    assert_eq!(json["corners"]["points"], serde_json::json!([[0, 0], [2, 1]]));
+
+    // A scalar output feeding a scalar input.
+    std::fs::write(
+        dir.join("p.toml"),
+        r#"
+[nodes.source]
+op = "load"
+path = "in.pgm"
+
+[nodes.stats]
+op = "stats"
+inputs = { image = "source" }
+
+[nodes.scaled]
+op = "scale"
+inputs = { image = "source", factor = "stats.mean" }
+
+[nodes.out]
+op = "save"
+inputs = { image = "scaled" }
+path = "out.pgm"
+"#,
+    )
+    .unwrap();
+    let (code, _, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .arg("run")
+        .arg(dir.join("p.toml")));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        read_image(&dir.join("out.pgm")).data,
+        [0.0, 250.0, 255.0, 255.0, 255.0, 255.0]
+    );
+
+    // Connecting a table to a scalar input is a type error naming both ends.
+    let text = std::fs::read_to_string(dir.join("p.toml"))
+        .unwrap()
+        .replace("stats.mean", "stats.summary");
+    std::fs::write(dir.join("p.toml"), text).unwrap();
+    let (code, _, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .arg("validate")
+        .arg(dir.join("p.toml")));
+    assert_eq!(code, 2);
+    let flat = err
+        .split_whitespace()
+        .filter(|w| *w != "│")
+        .collect::<Vec<_>>()
+        .join(" ");
+    assert!(
+        flat.contains("`stats.summary` (stats) produces table, but input `factor` of node `scaled` (scale) takes scalar"),
+        "{err}"
+    );
+}
+
+/// A release layout: the binary with a `plugins/` folder beside it.
+#[test]
+fn plugins_beside_the_binary_are_found() {
+    let dir = temp_dir("release-layout");
+    std::fs::create_dir_all(dir.join("plugins")).unwrap();
+    let exe = dir.join("mmpipe");
+    std::fs::copy(env!("CARGO_BIN_EXE_mmpipe"), &exe).unwrap();
+    let lib = format!(
+        "{}brighten{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
+    std::fs::copy(test_plugins().join(&lib), dir.join("plugins").join(&lib)).unwrap();
+    let mut cmd = std::process::Command::new(&exe);
+    cmd.env_remove("MMPIPE_PLUGIN_PATH").arg("plugins");
+    let (code, out, err) = run(&mut cmd);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("brighten 0.1.0\n"), "{out}");
+}

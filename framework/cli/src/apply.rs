@@ -31,6 +31,9 @@ pub struct ApplyArgs {
     /// Print the non-image outputs as one JSON object keyed by port.
     #[arg(long)]
     json: bool,
+    /// Run N times and report the operator's median wall time (for benchmarks; inputs are re-read each time, outside the timing).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
 }
 
 fn toml_string(s: &str) -> String {
@@ -158,10 +161,29 @@ pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -
     let Some(graph) = checked.graph else {
         return report::invalid(&checked.problems);
     };
-    let out = match rt.run(&graph) {
-        Ok(out) => out,
-        Err(errors) => return report::run_failed(&errors),
-    };
+    let mut walls = Vec::with_capacity(args.repeat as usize);
+    let mut last = None;
+    for _ in 0..args.repeat {
+        match rt.run(&graph) {
+            Ok(out) => {
+                walls.extend(out.timings.iter().filter(|t| t.node == node).map(|t| t.wall));
+                last = Some(out);
+            }
+            Err(errors) => return report::run_failed(&errors),
+        }
+    }
+    let out = last.expect("at least one run");
+    if args.repeat > 1 {
+        walls.sort();
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        eprintln!(
+            "timing: {node} median {:.3} ms, min {:.3} ms over {} runs on {} threads",
+            ms(walls[walls.len() / 2]),
+            ms(walls[0]),
+            walls.len(),
+            rt.threads()
+        );
+    }
     let mut json = serde_json::Map::new();
     for (id, port, value) in &out.results {
         if id != node {

@@ -208,3 +208,83 @@ impl Plan {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmpipe_plugin_api::abi::{RawCall, Status};
+    use mmpipe_plugin_api::{OpSchema, PixelFormat, PortSpec};
+
+    unsafe extern "C" fn never_run(_: *const std::ffi::c_void, _: *const RawCall) -> Status {
+        unreachable!("plans are computed without running")
+    }
+
+    fn node(id: &str, inputs: Vec<Option<Edge>>) -> Node {
+        let mut schema = OpSchema::new(id, "test").output(PortSpec::image("image", &[PixelFormat::Gray8]));
+        for i in 0..inputs.len() {
+            schema = schema.input(PortSpec::image(&format!("in{i}"), &[PixelFormat::Gray8]));
+        }
+        Node {
+            id: id.into(),
+            span: Span::default(),
+            plugin: "test".into(),
+            op: OpHandle {
+                schema,
+                plugin: 0,
+                run: never_run,
+                user: std::ptr::null(),
+            },
+            params: Vec::new(),
+            inputs,
+            output_formats: Vec::new(),
+        }
+    }
+
+    fn edge(node: usize) -> Option<Edge> {
+        Some(Edge {
+            node,
+            port: 0,
+            span: Span::default(),
+        })
+    }
+
+    /// a → b → c, and a → c: `a` stays alive until `c` has run, `b` is freed
+    /// right after `c`, and `c` (read by nobody) is a result.
+    #[test]
+    fn intermediates_live_until_their_last_reader() {
+        let graph = Graph {
+            name: "t".into(),
+            description: String::new(),
+            nodes: vec![
+                node("a", vec![]),
+                node("b", vec![edge(0)]),
+                node("c", vec![edge(1), edge(0)]),
+            ],
+            base_dir: PathBuf::new(),
+            output_dir: PathBuf::new(),
+        };
+        let plan = Plan::new(&graph).unwrap();
+        assert_eq!(plan.order, [0, 1, 2]);
+        assert_eq!(plan.readers, [vec![2], vec![1], vec![0]]);
+        assert_eq!(
+            plan.live_after_each_step(&graph),
+            [vec![(0, 0)], vec![(0, 0), (1, 0)], vec![(2, 0)]]
+        );
+    }
+
+    #[test]
+    fn cycles_are_found() {
+        let graph = Graph {
+            name: "t".into(),
+            description: String::new(),
+            nodes: vec![
+                node("a", vec![edge(1)]),
+                node("b", vec![edge(0)]),
+                node("c", vec![]),
+            ],
+            base_dir: PathBuf::new(),
+            output_dir: PathBuf::new(),
+        };
+        assert_eq!(graph.topological_order(), Err(Cycle(vec![0, 1])));
+    }
+}
