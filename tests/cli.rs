@@ -166,3 +166,42 @@ fn profile_prints_every_node_and_the_total() {
     }
     assert!(err.contains("total "), "{err}");
 }
+
+#[test]
+fn named_inputs_replace_the_generated_scene() {
+    let dir = temp_dir("named-input");
+    let input = dir.join("in.pgm");
+    let mut bytes = b"P5\n7 5\n255\n".to_vec();
+    bytes.extend((0..35u8).map(|i| i * 7));
+    std::fs::write(&input, bytes).unwrap();
+    let (code, _, err) = run(mmpipe()
+        .args([
+            "run",
+            "pipelines/smooth-erode-dilate.toml",
+            "--profile",
+            "--input",
+        ])
+        .arg(format!("image={}", input.display()))
+        .arg("--output-dir")
+        .arg(&dir));
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        !err.lines().any(|l| l.starts_with("scene ")),
+        "the scene is not drawn:\n{err}"
+    );
+    let px = crate::support::read_image(&dir.join("dilated.png"));
+    assert_eq!((px.width, px.height), (7, 5));
+    assert_eq!(crate::support::read_image(&dir.join("scene.png")).data[34], 238.0);
+
+    let (code, _, err) = run(mmpipe().args([
+        "validate",
+        "pipelines/smooth-erode-dilate.toml",
+        "--input",
+        "picture=x.png",
+    ]));
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("the pipeline has no input named `picture`") && err.contains("inputs: image"),
+        "{err}"
+    );
+}

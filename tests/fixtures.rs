@@ -9,7 +9,14 @@ use crate::support::{mmpipe, read_image, run, shared, temp_dir};
 use serde_json::Value as Json;
 
 /// Operators whose image-output cases this suite checks.
-const IMAGE_OPS: [&str; 3] = ["gaussian", "erode", "dilate"];
+const IMAGE_OPS: [&str; 6] = [
+    "gaussian",
+    "erode",
+    "dilate",
+    "gradient",
+    "laplacian",
+    "distance_transform",
+];
 
 /// A JSON parameter value written as the TOML text `--param` takes.
 fn toml_text(v: &Json) -> String {
@@ -94,8 +101,8 @@ fn check_image_case(fixtures: &std::path::Path, case: &Json, out_dir: &std::path
 }
 
 #[test]
-fn oracle_cases_for_gaussian_erode_dilate_pass_through_apply() {
-    let Some(shared) = shared("oracle_cases_for_gaussian_erode_dilate_pass_through_apply") else {
+fn oracle_image_cases_pass_through_apply() {
+    let Some(shared) = shared("oracle_image_cases_pass_through_apply") else {
         return;
     };
     let fixtures = shared.join("fixtures");
@@ -122,4 +129,139 @@ fn oracle_cases_for_gaussian_erode_dilate_pass_through_apply() {
         failures.join("\n")
     );
     eprintln!("{checked} oracle cases passed");
+}
+
+/// `mgt_sweep` cases are the whole MGT flow (Table 4): `pipelines/mgt.toml`
+/// run on the case's image and ideal, with the case's rule; its trials table
+/// and chosen fraction must match.
+#[test]
+fn oracle_mgt_sweeps_through_the_shipped_pipeline() {
+    let Some(shared) = shared("oracle_mgt_sweeps_through_the_shipped_pipeline") else {
+        return;
+    };
+    let fixtures = shared.join("fixtures");
+    let cases: Json =
+        serde_json::from_str(&std::fs::read_to_string(fixtures.join("cases.json")).unwrap()).unwrap();
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for case in cases["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["op"] == "mgt_sweep")
+    {
+        let id = case["id"].as_str().unwrap();
+        let p = &case["params"];
+        let dir = temp_dir(&format!("mgt-{id}"));
+        let fractions: Vec<String> = p["fractions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f.to_string())
+            .collect();
+        let mut cmd = mmpipe();
+        cmd.args(["run", "pipelines/mgt.toml", "--output-dir"]).arg(&dir);
+        for (input, file) in case["inputs"].as_object().unwrap() {
+            cmd.arg("--input").arg(format!(
+                "{input}={}",
+                fixtures.join(file.as_str().unwrap()).display()
+            ));
+        }
+        cmd.arg("--set")
+            .arg(format!("binary.rule={}", p["rule"].as_str().unwrap()));
+        cmd.arg("--set")
+            .arg(format!("smooth.sigma={}", p["gaussian_sigma"]));
+        cmd.arg("--set").arg(format!("smooth.truncate={}", p["truncate"]));
+        cmd.arg("--set")
+            .arg(format!("dilation.se={}", p["se"].as_str().unwrap()));
+        cmd.arg("--set")
+            .arg(format!("erosion.se={}", p["se"].as_str().unwrap()));
+        cmd.arg("--set").arg(format!("score.p={}", p["p"]));
+        cmd.arg("--set").arg(format!("score.c={}", p["c"]));
+        let (code, _, err) = run(&mut cmd);
+        if code != 0 {
+            failures.push(format!("{id}: run failed:\n{err}"));
+            continue;
+        }
+        let csv = std::fs::read_to_string(dir.join("mgt-trials.csv")).unwrap();
+        let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+        let values: Vec<String> = rows.iter().map(|r| r[0].to_string()).collect();
+        assert_eq!(values.len(), fractions.len(), "{id}: {csv}");
+        let tolerance = case["tolerance"].as_f64().unwrap();
+        for (row, expected) in rows.iter().zip(case["expected_table"].as_array().unwrap()) {
+            let actual: f64 = row[1].parse().unwrap();
+            let want = expected["delta_p"].as_f64().unwrap();
+            if (actual - want).abs() > tolerance * want.abs().max(1.0) {
+                failures.push(format!("{id}: fraction {}: delta_p {actual} vs {want}", row[0]));
+            }
+        }
+        let best: f64 = rows
+            .iter()
+            .find(|r| r[2] == "1")
+            .map(|r| r[0].parse().unwrap())
+            .unwrap();
+        if best != case["expected_best"].as_f64().unwrap() {
+            failures.push(format!("{id}: chose {best}, expected {}", case["expected_best"]));
+        }
+        checked += 1;
+    }
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert_eq!(checked, 24);
+}
+
+/// Scalar cases (`delta_p`): `mmpipe apply --json` prints the value.
+#[test]
+fn oracle_scalar_cases_pass_through_apply() {
+    let Some(shared) = shared("oracle_scalar_cases_pass_through_apply") else {
+        return;
+    };
+    let fixtures = shared.join("fixtures");
+    let cases: Json =
+        serde_json::from_str(&std::fs::read_to_string(fixtures.join("cases.json")).unwrap()).unwrap();
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for case in cases["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["op"] == "delta_p")
+    {
+        let id = case["id"].as_str().unwrap();
+        let mut cmd = mmpipe();
+        cmd.args(["apply", "delta_p", "--json"]);
+        for (port, file) in case["inputs"].as_object().unwrap() {
+            cmd.arg("--in").arg(format!(
+                "{port}={}",
+                fixtures.join(file.as_str().unwrap()).display()
+            ));
+        }
+        for (name, value) in case["params"].as_object().unwrap() {
+            cmd.arg("--param").arg(format!("{name}={}", toml_text(value)));
+        }
+        let (code, out, err) = run(&mut cmd);
+        if code != 0 {
+            failures.push(format!("{id}: {err}"));
+            continue;
+        }
+        let json: Json = serde_json::from_str(out.trim()).unwrap();
+        let actual = json["delta_p"].as_f64().unwrap();
+        let want = case["expected_value"].as_f64().unwrap();
+        let tolerance = case["tolerance"].as_f64().unwrap();
+        if (actual - want).abs() > tolerance * want.abs().max(1.0) {
+            failures.push(format!("{id}: {actual} vs {want}"));
+        }
+        checked += 1;
+    }
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert_eq!(checked, 72);
 }

@@ -12,3 +12,4 @@ mod fixtures;
 mod pipelines;
 mod plugins;
 mod regression;
+mod sweeps;

@@ -8,6 +8,7 @@
 //! 2 the command line or the pipeline is invalid (nothing ran).
 
 mod apply;
+mod calibrate;
 mod inspect;
 mod report;
 
@@ -51,11 +52,8 @@ struct Global {
 enum Command {
     /// Run a pipeline.
     Run {
-        /// The pipeline file.
-        file: PathBuf,
-        /// Override a parameter: NODE.PARAM=VALUE (VALUE is TOML, or a string).
-        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
-        sets: Vec<String>,
+        #[command(flatten)]
+        pipeline: PipelineArgs,
         /// Write relative output paths under DIR instead of the pipeline's output_dir.
         #[arg(long = "output-dir", value_name = "DIR")]
         output_dir: Option<PathBuf>,
@@ -65,11 +63,8 @@ enum Command {
     },
     /// Check a pipeline without running any operator.
     Validate {
-        /// The pipeline file.
-        file: PathBuf,
-        /// Override a parameter: NODE.PARAM=VALUE.
-        #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
-        sets: Vec<String>,
+        #[command(flatten)]
+        pipeline: PipelineArgs,
     },
     /// List the loaded plugins and their operators.
     Plugins,
@@ -80,6 +75,32 @@ enum Command {
     },
     /// Run one operator on files, without writing a pipeline.
     Apply(apply::ApplyArgs),
+    /// Pick a sweep's best value over a data set of (image, ideal) pairs.
+    Calibrate(calibrate::CalibrateArgs),
+}
+
+/// The pipeline file and what changes it before validation.
+#[derive(Debug, Args)]
+pub struct PipelineArgs {
+    /// The pipeline file.
+    file: PathBuf,
+    /// Override a parameter: NODE.PARAM=VALUE (VALUE is TOML, or a string).
+    #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
+    sets: Vec<String>,
+    /// Replace a named input of the pipeline ([pipeline] inputs) by an image file: NAME=FILE.
+    #[arg(long = "input", value_name = "NAME=FILE")]
+    inputs: Vec<String>,
+}
+
+impl PipelineArgs {
+    /// The load options these arguments describe.
+    pub fn options(&self, output_dir: Option<PathBuf>) -> LoadOptions {
+        LoadOptions {
+            sets: self.sets.clone(),
+            output_dir,
+            inputs: self.inputs.clone(),
+        }
+    }
 }
 
 fn load_registry(global: &Global) -> Registry {
@@ -108,17 +129,12 @@ fn main() -> ExitCode {
     let color = report::use_color();
     match &cli.command {
         Command::Run {
-            file,
-            sets,
+            pipeline,
             output_dir,
             profile,
         } => {
             let registry = load_registry(&cli.global);
-            let options = LoadOptions {
-                sets: sets.clone(),
-                output_dir: output_dir.clone(),
-            };
-            let checked = load_file(file, &options, &registry);
+            let checked = load_file(&pipeline.file, &pipeline.options(output_dir.clone()), &registry);
             eprint!(
                 "{}",
                 mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
@@ -132,6 +148,9 @@ fn main() -> ExitCode {
             };
             match rt.run(&graph) {
                 Ok(out) => {
+                    if let Some(sweep) = &out.sweep {
+                        print!("{}", sweep.to_text());
+                    }
                     for f in &out.files {
                         println!("wrote {}", report::display_path(f));
                     }
@@ -143,13 +162,10 @@ fn main() -> ExitCode {
                 Err(errors) => report::run_failed(&errors),
             }
         }
-        Command::Validate { file, sets } => {
+        Command::Validate { pipeline } => {
             let registry = load_registry(&cli.global);
-            let options = LoadOptions {
-                sets: sets.clone(),
-                output_dir: None,
-            };
-            let checked = load_file(file, &options, &registry);
+            let checked = load_file(&pipeline.file, &pipeline.options(None), &registry);
+            let file = &pipeline.file;
             eprint!(
                 "{}",
                 mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
@@ -187,6 +203,14 @@ fn main() -> ExitCode {
                 Err(code) => return code,
             };
             apply::apply(args, &registry, &rt, color)
+        }
+        Command::Calibrate(args) => {
+            let registry = load_registry(&cli.global);
+            let rt = match runtime(&cli.global) {
+                Ok(rt) => rt,
+                Err(code) => return code,
+            };
+            calibrate::calibrate(args, &registry, &rt, color)
         }
     }
 }

@@ -198,6 +198,9 @@ pub struct Meta {
     pub description: Option<String>,
     /// Where relative output paths go, relative to the pipeline file.
     pub output_dir: Option<(String, Span)>,
+    /// Named inputs (`[pipeline.inputs]`): outputs that a file given on the
+    /// command line (`--input NAME=FILE`) replaces.
+    pub inputs: Vec<(SKey, OutputRef)>,
 }
 
 /// A reference to an output: `node` or `node.port`.
@@ -248,6 +251,25 @@ pub struct NodeDecl {
     pub params: Vec<(SKey, SValue)>,
 }
 
+/// A `[sweep]` table as written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepDecl {
+    /// Where `[sweep]` is written.
+    pub span: Span,
+    /// `node.param` or `node.param.variant`.
+    pub param: Option<(String, Span)>,
+    /// `values = [...]`.
+    pub values: Option<SValue>,
+    /// `range = { start, stop, step }`.
+    pub range: Option<SValue>,
+    /// `node.port` of a scalar output.
+    pub metric: Option<(String, Span)>,
+    /// `"minimize"` or `"maximize"`.
+    pub goal: Option<(String, Span)>,
+    /// File stem of the trials table.
+    pub table: Option<(String, Span)>,
+}
+
 /// A pipeline file as written.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Document {
@@ -255,6 +277,8 @@ pub struct Document {
     pub meta: Meta,
     /// Nodes in file order.
     pub nodes: Vec<NodeDecl>,
+    /// `[sweep]`.
+    pub sweep: Option<SweepDecl>,
 }
 
 /// Keys of a node table that are not parameters.
@@ -421,6 +445,7 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
     for (key, value) in &root {
         match key.name.as_str() {
             "pipeline" => parse_meta(value, &mut doc.meta, &mut problems),
+            "sweep" => doc.sweep = parse_sweep(value, &mut problems),
             "nodes" => {
                 saw_nodes = true;
                 match value.as_table() {
@@ -445,9 +470,9 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
                     key.span,
                     "not part of a pipeline file",
                 );
-                p = match did_you_mean(other, ["pipeline", "nodes"]) {
+                p = match did_you_mean(other, ["pipeline", "nodes", "sweep"]) {
                     Some(s) => p.with_help(format!("did you mean `{s}`?")),
-                    None => p.with_help("a pipeline file has a [pipeline] table and [nodes.<id>] tables"),
+                    None => p.with_help("a pipeline file has [pipeline], [nodes.<id>] and [sweep] tables"),
                 };
                 problems.push(p);
             }
@@ -461,6 +486,52 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
         );
     }
     (doc, problems)
+}
+
+fn parse_sweep(value: &SValue, problems: &mut Vec<Problem>) -> Option<SweepDecl> {
+    let Some(entries) = value.as_table() else {
+        problems.push(Problem::error(
+            "mmpipe::wrong_type",
+            "`sweep` must be a table",
+            value.span,
+            "expected a table",
+        ));
+        return None;
+    };
+    let mut decl = SweepDecl {
+        span: value.span,
+        param: None,
+        values: None,
+        range: None,
+        metric: None,
+        goal: None,
+        table: None,
+    };
+    const KEYS: [&str; 6] = ["param", "values", "range", "metric", "goal", "table"];
+    for (key, v) in entries {
+        match key.name.as_str() {
+            "param" => decl.param = expect_string(v, "`param`", problems),
+            "values" => decl.values = Some(v.clone()),
+            "range" => decl.range = Some(v.clone()),
+            "metric" => decl.metric = expect_string(v, "`metric`", problems),
+            "goal" => decl.goal = expect_string(v, "`goal`", problems),
+            "table" => decl.table = expect_string(v, "`table`", problems),
+            other => {
+                let mut p = Problem::error(
+                    "mmpipe::unknown_key",
+                    format!("unknown key `{other}` in [sweep]"),
+                    key.span,
+                    "unknown key",
+                );
+                p = p.with_help(match did_you_mean(other, KEYS) {
+                    Some(s) => format!("did you mean `{s}`?"),
+                    None => format!("[sweep] takes {}", KEYS.join(", ")),
+                });
+                problems.push(p);
+            }
+        }
+    }
+    Some(decl)
 }
 
 fn parse_meta(value: &SValue, meta: &mut Meta, problems: &mut Vec<Problem>) {
@@ -478,6 +549,21 @@ fn parse_meta(value: &SValue, meta: &mut Meta, problems: &mut Vec<Problem>) {
             "name" => meta.name = expect_string(v, "`name`", problems).map(|s| s.0),
             "description" => meta.description = expect_string(v, "`description`", problems).map(|s| s.0),
             "output_dir" => meta.output_dir = expect_string(v, "`output_dir`", problems),
+            "inputs" => match v.as_table() {
+                Some(entries) => {
+                    for (name, r) in entries {
+                        if let Some(r) = parse_output_ref(r, problems) {
+                            meta.inputs.push((name.clone(), r));
+                        }
+                    }
+                }
+                None => problems.push(Problem::error(
+                    "mmpipe::wrong_type",
+                    "`inputs` in [pipeline] maps input names to outputs",
+                    v.span,
+                    "expected e.g. { image = \"scene.image\" }",
+                )),
+            },
             other => {
                 let mut p = Problem::error(
                     "mmpipe::unknown_key",
@@ -485,10 +571,12 @@ fn parse_meta(value: &SValue, meta: &mut Meta, problems: &mut Vec<Problem>) {
                     key.span,
                     "unknown key",
                 );
-                p = p.with_help(match did_you_mean(other, ["name", "description", "output_dir"]) {
-                    Some(s) => format!("did you mean `{s}`?"),
-                    None => "[pipeline] takes name, description and output_dir".to_string(),
-                });
+                p = p.with_help(
+                    match did_you_mean(other, ["name", "description", "output_dir", "inputs"]) {
+                        Some(s) => format!("did you mean `{s}`?"),
+                        None => "[pipeline] takes name, description, output_dir and inputs".to_string(),
+                    },
+                );
                 problems.push(p);
             }
         }

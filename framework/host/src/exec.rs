@@ -104,6 +104,8 @@ pub struct RunOutput {
     pub total: Duration,
     /// Largest number of image bytes alive at once.
     pub peak_image_bytes: usize,
+    /// The trials of the pipeline's sweep, if it has one.
+    pub sweep: Option<crate::sweep::SweepReport>,
 }
 
 /// The thread pool and limits every run of the process shares.
@@ -141,9 +143,10 @@ impl Runtime {
         self.pool.current_num_threads()
     }
 
-    /// Runs a validated graph.
+    /// Runs a validated graph (with its sweep, if it has one).
     pub fn run(&self, graph: &Graph) -> Result<RunOutput, Vec<RunError>> {
-        let plan = Plan::new(graph).map_err(|_| vec![RunError::Cycle])?;
+        let start = Instant::now();
+        Plan::new(graph).map_err(|_| vec![RunError::Cycle])?;
         for dir in graph.output_folders() {
             std::fs::create_dir_all(&dir).map_err(|e| {
                 vec![RunError::OutputFolder {
@@ -152,28 +155,84 @@ impl Runtime {
                 }]
             })?;
         }
-        let start = Instant::now();
-        let state = Mutex::new(State::new(graph, &plan));
-        let mut dependents: Vec<Vec<usize>> = vec![Vec::new(); graph.nodes.len()];
-        for (i, deps) in plan.dependencies.iter().enumerate() {
-            for &d in deps {
+        if let Some(sweep) = &graph.sweep {
+            return crate::sweep::run(self, graph, sweep, start);
+        }
+        let job = Job::all(graph);
+        let part = self.run_part(graph, &job)?;
+        Ok(part.into_output(graph, start))
+    }
+
+    /// Runs the active nodes of `job`; inactive producers must be prefilled.
+    pub(crate) fn run_part(&self, graph: &Graph, job: &Job) -> Result<PartOutput, Vec<RunError>> {
+        let n = graph.nodes.len();
+        let mut dependents: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut pending = vec![0usize; n];
+        let mut readers: Vec<Vec<usize>> = graph
+            .nodes
+            .iter()
+            .map(|g| vec![0; g.op.schema.outputs.len()])
+            .collect();
+        for (i, node) in graph.nodes.iter().enumerate() {
+            if !job.active[i] {
+                continue;
+            }
+            let mut deps: Vec<usize> = Vec::new();
+            for e in node.inputs.iter().flatten() {
+                if job.active[e.node] {
+                    readers[e.node][e.port] += 1;
+                    if !deps.contains(&e.node) {
+                        deps.push(e.node);
+                    }
+                }
+            }
+            pending[i] = deps.len();
+            for d in deps {
                 dependents[d].push(i);
             }
         }
+        let results: Vec<Vec<bool>> = readers
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.iter()
+                    .enumerate()
+                    .map(|(p, &c)| c == 0 || job.keep[i][p])
+                    .collect()
+            })
+            .collect();
+        let state = Mutex::new(State {
+            values: job.prefilled.clone(),
+            readers,
+            pending,
+            failures: Vec::new(),
+            files: Vec::new(),
+            timings: Vec::new(),
+            live_bytes: 0,
+            peak_bytes: 0,
+        });
         let shared = Shared {
             graph,
+            job,
+            results: &results,
             dependents: &dependents,
             state: &state,
             max_pixels: self.max_pixels,
             cancel: &self.cancel,
         };
+        let order = graph.topological_order().map_err(|_| vec![RunError::Cycle])?;
         self.pool.install(|| {
             rayon::scope_fifo(|scope| {
-                for &i in &plan.order {
-                    if plan.dependencies[i].is_empty() {
-                        let shared = &shared;
-                        scope.spawn_fifo(move |s| shared.run_node(s, i));
-                    }
+                let state = shared.lock();
+                let ready: Vec<usize> = order
+                    .iter()
+                    .copied()
+                    .filter(|&i| job.active[i] && state.pending[i] == 0)
+                    .collect();
+                drop(state);
+                for i in ready {
+                    let shared = &shared;
+                    scope.spawn_fifo(move |s| shared.run_node(s, i));
                 }
             })
         });
@@ -186,8 +245,69 @@ impl Runtime {
         if self.cancel.load(Ordering::Relaxed) {
             return Err(vec![RunError::Cancelled]);
         }
+        let mut values = state.values;
+        // Only active nodes' results and kept outputs leave the part.
+        for (i, ports) in values.iter_mut().enumerate() {
+            if !job.active[i] {
+                ports.iter_mut().for_each(|v| *v = None);
+            }
+        }
+        Ok(PartOutput {
+            values,
+            files: state.files,
+            timings: state.timings,
+            peak_bytes: state.peak_bytes,
+        })
+    }
+}
+
+/// Which nodes a part of a run executes, with what.
+#[derive(Debug, Clone)]
+pub(crate) struct Job {
+    /// Nodes to run.
+    pub active: Vec<bool>,
+    /// Outputs of inactive producers that active nodes read.
+    pub prefilled: Vec<Vec<Option<Data>>>,
+    /// Outputs to keep even when their readers in this part are done.
+    pub keep: Vec<Vec<bool>>,
+    /// Parameters replacing a node's own.
+    pub params: Vec<Option<Vec<(String, Value)>>>,
+}
+
+impl Job {
+    /// Every node, nothing prefilled.
+    pub fn all(graph: &Graph) -> Job {
+        Job {
+            active: vec![true; graph.nodes.len()],
+            prefilled: graph
+                .nodes
+                .iter()
+                .map(|n| vec![None; n.op.schema.outputs.len()])
+                .collect(),
+            keep: graph
+                .nodes
+                .iter()
+                .map(|n| vec![false; n.op.schema.outputs.len()])
+                .collect(),
+            params: vec![None; graph.nodes.len()],
+        }
+    }
+}
+
+/// What a part of a run produced.
+#[derive(Debug)]
+pub(crate) struct PartOutput {
+    /// Outputs that are results (read by no active node) or kept.
+    pub values: Vec<Vec<Option<Data>>>,
+    pub files: Vec<PathBuf>,
+    pub timings: Vec<NodeTiming>,
+    pub peak_bytes: usize,
+}
+
+impl PartOutput {
+    pub fn into_output(self, graph: &Graph, start: Instant) -> RunOutput {
         let mut results = Vec::new();
-        for (i, ports) in state.values.into_iter().enumerate() {
+        for (i, ports) in self.values.into_iter().enumerate() {
             for (p, v) in ports.into_iter().enumerate() {
                 if let Some(v) = v {
                     results.push((
@@ -198,13 +318,14 @@ impl Runtime {
                 }
             }
         }
-        Ok(RunOutput {
+        RunOutput {
             results,
-            files: state.files,
-            timings: state.timings,
+            files: self.files,
+            timings: self.timings,
             total: start.elapsed(),
-            peak_image_bytes: state.peak_bytes,
-        })
+            peak_image_bytes: self.peak_bytes,
+            sweep: None,
+        }
     }
 }
 
@@ -219,27 +340,11 @@ struct State {
     peak_bytes: usize,
 }
 
-impl State {
-    fn new(graph: &Graph, plan: &Plan) -> State {
-        State {
-            values: graph
-                .nodes
-                .iter()
-                .map(|n| vec![None; n.op.schema.outputs.len()])
-                .collect(),
-            readers: plan.readers.clone(),
-            pending: plan.dependencies.iter().map(Vec::len).collect(),
-            failures: Vec::new(),
-            files: Vec::new(),
-            timings: Vec::new(),
-            live_bytes: 0,
-            peak_bytes: 0,
-        }
-    }
-}
-
 struct Shared<'a> {
     graph: &'a Graph,
+    job: &'a Job,
+    /// Outputs that survive their last reader.
+    results: &'a [Vec<bool>],
     dependents: &'a [Vec<usize>],
     state: &'a Mutex<State>,
     max_pixels: u64,
@@ -270,8 +375,9 @@ impl Shared<'_> {
                 .map(|e| e.and_then(|e| state.values[e.node][e.port].clone()))
                 .collect()
         };
+        let params = self.job.params[index].as_deref().unwrap_or(&node.params);
         let started = Instant::now();
-        let outcome = call_operator(node, &inputs, self.max_pixels, self.cancel);
+        let outcome = call_operator(node, params, &inputs, self.max_pixels, self.cancel);
         let wall = started.elapsed();
         drop(inputs);
         let mut state = self.lock();
@@ -291,11 +397,15 @@ impl Shared<'_> {
                 for (port, value) in call.outputs.into_iter().enumerate() {
                     state.values[index][port] = value;
                 }
-                // Release inputs whose last reader this was.
+                // Release inputs whose last reader this was (prefilled
+                // values belong to the caller and are never released here).
                 for e in node.inputs.iter().flatten() {
+                    if !self.job.active[e.node] {
+                        continue;
+                    }
                     let readers = &mut state.readers[e.node][e.port];
                     *readers -= 1;
-                    if *readers == 0 {
+                    if *readers == 0 && !self.results[e.node][e.port] {
                         if let Some(v) = state.values[e.node][e.port].take() {
                             state.live_bytes -= image_bytes(&v);
                         }
@@ -337,6 +447,7 @@ struct CallCtx<'a> {
 /// Calls one operator through the ABI.
 fn call_operator(
     node: &Node,
+    params: &[(String, Value)],
     inputs: &[Option<Data>],
     max_pixels: u64,
     cancel: &AtomicBool,
@@ -396,9 +507,8 @@ fn call_operator(
             _ => RawValue::none(),
         })
         .collect();
-    let param_values: Vec<Encoded<'_>> = node.params.iter().map(|(_, v)| value::encode(v)).collect();
-    let raw_params: Vec<RawParam> = node
-        .params
+    let param_values: Vec<Encoded<'_>> = params.iter().map(|(_, v)| value::encode(v)).collect();
+    let raw_params: Vec<RawParam> = params
         .iter()
         .zip(&param_values)
         .map(|((name, _), enc)| RawParam {

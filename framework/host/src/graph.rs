@@ -62,9 +62,73 @@ pub struct Graph {
     pub base_dir: PathBuf,
     /// Where relative output paths were resolved.
     pub output_dir: PathBuf,
+    /// The parameter sweep, if the pipeline has one.
+    pub sweep: Option<Sweep>,
+}
+
+/// Whether a sweep looks for the smallest or the largest metric.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Goal {
+    /// Smallest metric wins.
+    Minimize,
+    /// Largest metric wins.
+    Maximize,
+}
+
+/// A validated `[sweep]`: one parameter of one node takes each value in
+/// turn; a scalar output is the metric; the best trial's outputs become the
+/// pipeline's outputs.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// The swept node.
+    pub node: usize,
+    /// The swept parameter.
+    pub param: String,
+    /// The table column: the parameter, or the variant of a choice
+    /// parameter (`fraction_of_max`).
+    pub column: String,
+    /// The values as written (one per trial), for the table.
+    pub values: Vec<Value>,
+    /// The parameter's full value for each trial.
+    pub param_values: Vec<Value>,
+    /// The metric: output `port` of `node`, a scalar.
+    pub metric: (usize, usize),
+    /// `node.port` of the metric, for the table.
+    pub metric_name: String,
+    /// Minimize or maximize.
+    pub goal: Goal,
+    /// File stem of the trials table (`<output_dir>/<table>.csv` and `.md`).
+    pub table: String,
 }
 
 impl Graph {
+    /// The node and every node that depends on it, directly or not.
+    pub fn descendants(&self, node: usize) -> Vec<bool> {
+        let consumers = self.consumers();
+        let mut mark = vec![false; self.nodes.len()];
+        let mut stack = vec![node];
+        while let Some(i) = stack.pop() {
+            if std::mem::replace(&mut mark[i], true) {
+                continue;
+            }
+            stack.extend(consumers[i].iter().map(|&(c, _)| c));
+        }
+        mark
+    }
+
+    /// Nodes that write files (they have an output-path parameter).
+    pub fn writers(&self) -> Vec<bool> {
+        self.nodes
+            .iter()
+            .map(|n| {
+                n.op.schema
+                    .params
+                    .iter()
+                    .any(|p| p.ty == mmpipe_plugin_api::ParamType::OutputPath)
+            })
+            .collect()
+    }
+
     /// Folders the run's output files go to (created before the run).
     pub fn output_folders(&self) -> Vec<PathBuf> {
         let mut dirs: Vec<PathBuf> = self
@@ -262,6 +326,7 @@ mod tests {
             ],
             base_dir: PathBuf::new(),
             output_dir: PathBuf::new(),
+            sweep: None,
         };
         let plan = Plan::new(&graph).unwrap();
         assert_eq!(plan.order, [0, 1, 2]);
@@ -284,6 +349,7 @@ mod tests {
             ],
             base_dir: PathBuf::new(),
             output_dir: PathBuf::new(),
+            sweep: None,
         };
         assert_eq!(graph.topological_order(), Err(Cycle(vec![0, 1])));
     }

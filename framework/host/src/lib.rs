@@ -20,6 +20,7 @@ pub mod exec;
 pub mod graph;
 pub mod loader;
 pub mod schema_json;
+pub mod sweep;
 pub mod validate;
 
 pub use data::{Data, HostImage};

@@ -11,7 +11,7 @@
 
 use crate::diagnostic::{did_you_mean, Problem, SourceId, Sources, Span};
 use crate::document::{self, Document, NodeDecl, PortSel, SKind, SValue};
-use crate::graph::{Edge, Graph, Node};
+use crate::graph::{Edge, Goal, Graph, Node, Sweep};
 use crate::loader::Registry;
 use mmpipe_plugin_api::{ParamSpec, ParamType, PixelFormat, PortKind, StructuringElement, Value};
 use std::collections::BTreeSet;
@@ -24,6 +24,8 @@ pub struct LoadOptions {
     pub sets: Vec<String>,
     /// Overrides `[pipeline] output_dir`.
     pub output_dir: Option<PathBuf>,
+    /// `NAME=FILE`: files replacing the pipeline's named inputs.
+    pub inputs: Vec<String>,
 }
 
 /// The outcome of reading a pipeline.
@@ -107,6 +109,7 @@ fn check_source(
 ) -> Checked {
     let (mut doc, mut problems) = document::parse(&sources, id);
     apply_sets(&mut doc, &options.sets, &mut sources, &mut problems);
+    apply_inputs(&mut doc, &options.inputs, &mut sources, &mut problems);
     if problems.iter().any(|p| p.code == "mmpipe::toml_syntax") {
         return Checked {
             sources,
@@ -129,6 +132,7 @@ fn check_source(
         nodes: Vec::new(),
     };
     checker.check_nodes();
+    let sweep = doc.sweep.as_ref().and_then(|decl| checker.check_sweep(decl));
     let nodes = std::mem::take(&mut checker.nodes);
     let mut graph = Graph {
         name: doc.meta.name.clone().unwrap_or_else(|| "pipeline".to_string()),
@@ -136,9 +140,28 @@ fn check_source(
         nodes,
         base_dir,
         output_dir,
+        sweep,
     };
     if !problems.iter().any(|p| !p.warning) {
         check_cycles(&graph, &mut problems);
+    }
+    if let (Some(sweep), Some(decl), false) = (&graph.sweep, &doc.sweep, problems.iter().any(|p| !p.warning))
+    {
+        if !graph.descendants(sweep.node)[sweep.metric.0] {
+            let span = decl.metric.as_ref().map(|m| m.1).unwrap_or(decl.span);
+            problems.push(
+                Problem::error(
+                    "mmpipe::sweep_metric",
+                    format!(
+                        "the metric `{}` does not depend on the swept node `{}`",
+                        sweep.metric_name, graph.nodes[sweep.node].id
+                    ),
+                    span,
+                    "every trial would measure the same thing",
+                )
+                .with_help("choose a scalar output downstream of the swept parameter"),
+            );
+        }
     }
     if !problems.iter().any(|p| !p.warning) {
         check_formats(&mut graph, &doc, &mut problems);
@@ -232,6 +255,86 @@ fn apply_sets(doc: &mut Document, sets: &[String], sources: &mut Sources, proble
     }
 }
 
+/// Replaces named inputs by `load` nodes reading the given files: every
+/// connection from the declared output is rewired to the new node, and a
+/// producer left without consumers is dropped (it would compute nothing
+/// anyone reads).
+fn apply_inputs(doc: &mut Document, inputs: &[String], sources: &mut Sources, problems: &mut Vec<Problem>) {
+    for spec in inputs {
+        let id = sources.add("--input", spec.clone());
+        let Some((name, file)) = spec.split_once('=') else {
+            problems.push(Problem::error(
+                "mmpipe::bad_input",
+                format!("`--input {spec}` is not of the form NAME=FILE"),
+                Span::new(id, 0..spec.len()),
+                "expected NAME=FILE",
+            ));
+            continue;
+        };
+        let Some((_, declared)) = doc.meta.inputs.iter().find(|(k, _)| k.name == name).cloned() else {
+            let names: Vec<&str> = doc.meta.inputs.iter().map(|(k, _)| k.name.as_str()).collect();
+            let mut p = Problem::error(
+                "mmpipe::unknown_input",
+                format!("the pipeline has no input named `{name}`"),
+                Span::new(id, 0..name.len()),
+                "unknown input",
+            );
+            p = if names.is_empty() {
+                p.with_help("declare inputs in [pipeline] as inputs = { image = \"node.port\" }")
+            } else {
+                p.with_help(format!("inputs: {}", names.join(", ")))
+            };
+            problems.push(p);
+            continue;
+        };
+        let node_id = format!("input_{name}");
+        let path = absolute(Path::new(file)).to_string_lossy().into_owned();
+        let value_span = Span::new(id, name.len() + 1..spec.len());
+        let matches = |r: &document::OutputRef| {
+            r.node == declared.node
+                && (r.port == declared.port || r.port.is_none() || declared.port.is_none())
+        };
+        for node in &mut doc.nodes {
+            for input in &mut node.inputs {
+                if matches(&input.from) {
+                    input.from = document::OutputRef {
+                        node: node_id.clone(),
+                        port: None,
+                        span: input.from.span,
+                    };
+                }
+            }
+        }
+        let still_used = doc
+            .nodes
+            .iter()
+            .any(|n| n.inputs.iter().any(|i| i.from.node == declared.node));
+        if !still_used {
+            doc.nodes.retain(|n| n.id != declared.node);
+        }
+        doc.nodes.insert(
+            0,
+            NodeDecl {
+                id: node_id,
+                id_span: Span::new(id, 0..name.len()),
+                op: Some(("load".to_string(), Span::new(id, 0..name.len()))),
+                plugin: None,
+                inputs: Vec::new(),
+                params: vec![(
+                    document::SKey {
+                        name: "path".into(),
+                        span: value_span,
+                    },
+                    SValue {
+                        kind: SKind::Str(path),
+                        span: value_span,
+                    },
+                )],
+            },
+        );
+    }
+}
+
 struct Checker<'a> {
     registry: &'a Registry,
     doc: &'a Document,
@@ -264,6 +367,317 @@ impl Checker<'_> {
         }
         // Node indices in edges refer to declaration order; when a node failed
         // to resolve, the graph is not used, so gaps do not matter.
+    }
+
+    fn check_sweep(&mut self, decl: &document::SweepDecl) -> Option<Sweep> {
+        let complete = self.nodes.len() == self.doc.nodes.len();
+        let mut ok = true;
+        let Some((param_text, param_span)) = &decl.param else {
+            self.problems.push(
+                Problem::error(
+                    "mmpipe::sweep_param",
+                    "[sweep] has no `param`",
+                    decl.span,
+                    "in this sweep",
+                )
+                .with_help("name the swept parameter as param = \"node.param\""),
+            );
+            return None;
+        };
+        let parts: Vec<&str> = param_text.split('.').collect();
+        if parts.len() < 2 || parts.len() > 3 || parts.iter().any(|p| p.is_empty()) {
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_param",
+                format!("`{param_text}` is not node.param (or node.param.variant)"),
+                *param_span,
+                "expected node.param",
+            ));
+            return None;
+        }
+        let Some(node_index) = self.doc.nodes.iter().position(|n| n.id == parts[0]) else {
+            let mut p = Problem::error(
+                "mmpipe::unknown_node",
+                format!(
+                    "the sweep names node `{}`, which the pipeline does not have",
+                    parts[0]
+                ),
+                *param_span,
+                "unknown node",
+            );
+            if let Some(s) = did_you_mean(parts[0], self.doc.nodes.iter().map(|n| n.id.as_str())) {
+                p = p.with_help(format!("did you mean `{s}`?"));
+            }
+            self.problems.push(p);
+            return None;
+        };
+        let op = self.doc.nodes[node_index]
+            .op
+            .as_ref()
+            .and_then(|(name, _)| self.registry.providers(name).first().cloned())?;
+        let Some(spec) = op.schema.find_param(parts[1]).cloned() else {
+            let mut p = Problem::error(
+                "mmpipe::unknown_param",
+                format!(
+                    "operator `{}` has no parameter `{}` to sweep",
+                    op.schema.name, parts[1]
+                ),
+                *param_span,
+                "unknown parameter",
+            );
+            if let Some(s) = did_you_mean(parts[1], op.schema.params.iter().map(|p| p.name.as_str())) {
+                p = p.with_help(format!("did you mean `{s}`?"));
+            }
+            self.problems.push(p);
+            return None;
+        };
+        // A variant of a choice parameter is swept through its value.
+        let variant = parts.get(2).copied();
+        if let Some(v) = variant {
+            let valued = matches!(&spec.ty, ParamType::Choice(vs) if vs.iter().any(|x| x.name == v && x.value.is_some()));
+            if !valued {
+                self.problems.push(Problem::error(
+                    "mmpipe::sweep_param",
+                    format!("`{}` has no variant `{v}` that carries a value", spec.name),
+                    *param_span,
+                    spec.ty.describe_constraint(&spec.name).unwrap_or_default(),
+                ));
+                return None;
+            }
+        }
+        // The trial values, as written.
+        let written: Vec<SValue> = match (&decl.values, &decl.range) {
+            (Some(_), Some(r)) => {
+                self.problems.push(Problem::error(
+                    "mmpipe::sweep_values",
+                    "a sweep takes `values` or `range`, not both",
+                    r.span,
+                    "remove one",
+                ));
+                return None;
+            }
+            (None, None) => {
+                self.problems.push(
+                    Problem::error(
+                        "mmpipe::sweep_values",
+                        "the sweep has no `values` or `range`",
+                        decl.span,
+                        "in this sweep",
+                    )
+                    .with_help("add values = [...] or range = { start = ..., stop = ..., step = ... }"),
+                );
+                return None;
+            }
+            (Some(v), None) => match &v.kind {
+                SKind::Array(items) if !items.is_empty() => items.clone(),
+                SKind::Array(_) => {
+                    self.problems.push(Problem::error(
+                        "mmpipe::sweep_values",
+                        "the sweep's `values` is empty: nothing to try",
+                        v.span,
+                        "no values",
+                    ));
+                    return None;
+                }
+                _ => {
+                    self.problems.push(Problem::error(
+                        "mmpipe::sweep_values",
+                        format!("`values` must be a list, found a {}", v.type_name()),
+                        v.span,
+                        "expected a list",
+                    ));
+                    return None;
+                }
+            },
+            (None, Some(r)) => self.range_values(r)?,
+        };
+        let mut values = Vec::with_capacity(written.len());
+        let mut param_values = Vec::with_capacity(written.len());
+        for item in &written {
+            let full = match variant {
+                Some(v) => SValue {
+                    kind: SKind::Table(vec![(
+                        document::SKey {
+                            name: v.to_string(),
+                            span: item.span,
+                        },
+                        item.clone(),
+                    )]),
+                    span: item.span,
+                },
+                None => item.clone(),
+            };
+            match (self.check_value(&spec, &full), to_value(item)) {
+                (Ok(pv), Ok(v)) => {
+                    param_values.push(pv);
+                    values.push(v);
+                }
+                (Err(p), _) | (_, Err(p)) => {
+                    ok = false;
+                    self.problems.push(p);
+                }
+            }
+        }
+        let goal = match &decl.goal {
+            None => Goal::Minimize,
+            Some((g, _)) if g == "minimize" => Goal::Minimize,
+            Some((g, _)) if g == "maximize" => Goal::Maximize,
+            Some((g, span)) => {
+                self.problems.push(Problem::error(
+                    "mmpipe::sweep_goal",
+                    format!("goal \"{g}\" is neither \"minimize\" nor \"maximize\""),
+                    *span,
+                    "one of \"minimize\", \"maximize\"",
+                ));
+                return None;
+            }
+        };
+        let Some((metric_text, metric_span)) = &decl.metric else {
+            self.problems.push(
+                Problem::error(
+                    "mmpipe::sweep_metric",
+                    "the sweep has no `metric`",
+                    decl.span,
+                    "in this sweep",
+                )
+                .with_help("name a scalar output as metric = \"node.port\""),
+            );
+            return None;
+        };
+        let metric = self.resolve_scalar(metric_text, *metric_span)?;
+        let table = decl
+            .table
+            .as_ref()
+            .map(|t| t.0.clone())
+            .unwrap_or_else(|| "sweep".to_string());
+        if table.is_empty() || table.contains(['/', '\\']) {
+            let span = decl.table.as_ref().map(|t| t.1).unwrap_or(decl.span);
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_table",
+                "`table` is a file name stem without folders",
+                span,
+                "not a plain name",
+            ));
+            return None;
+        }
+        (ok && complete).then(|| Sweep {
+            node: node_index,
+            param: spec.name.clone(),
+            column: variant.unwrap_or(&spec.name).to_string(),
+            values,
+            param_values,
+            metric,
+            metric_name: metric_text.clone(),
+            goal,
+            table,
+        })
+    }
+
+    fn range_values(&mut self, r: &SValue) -> Option<Vec<SValue>> {
+        let get = |key: &str| -> Option<f64> {
+            r.as_table()?
+                .iter()
+                .find(|(k, _)| k.name == key)
+                .and_then(|(_, v)| match v.kind {
+                    SKind::Int(i) => Some(i as f64),
+                    SKind::Float(f) if f.is_finite() => Some(f),
+                    _ => None,
+                })
+        };
+        let (Some(start), Some(stop), Some(step)) = (get("start"), get("stop"), get("step")) else {
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_values",
+                "`range` needs finite numbers start, stop and step",
+                r.span,
+                "expected { start = ..., stop = ..., step = ... }",
+            ));
+            return None;
+        };
+        let count = ((stop - start) / step + 1e-9).floor() + 1.0;
+        if step == 0.0 || !(1.0..=10_000.0).contains(&count) {
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_values",
+                format!("range from {start} to {stop} by {step} gives no values or more than 10000"),
+                r.span,
+                "empty or too long",
+            ));
+            return None;
+        }
+        let integral = [start, stop, step].iter().all(|v| v.fract() == 0.0)
+            && r.as_table()?.iter().all(|(_, v)| matches!(v.kind, SKind::Int(_)));
+        Some(
+            (0..count as usize)
+                .map(|i| {
+                    let x = start + i as f64 * step;
+                    // Round away binary noise (0.1 * 3 = 0.30000000000000004).
+                    let x = (x * 1e12).round() / 1e12;
+                    SValue {
+                        kind: if integral {
+                            SKind::Int(x as i64)
+                        } else {
+                            SKind::Float(x)
+                        },
+                        span: r.span,
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    /// Resolves `node.port` to a scalar output.
+    fn resolve_scalar(&mut self, text: &str, span: Span) -> Option<(usize, usize)> {
+        let Some((node_id, port)) = text.split_once('.') else {
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_metric",
+                format!("`{text}` is not node.port"),
+                span,
+                "expected node.port",
+            ));
+            return None;
+        };
+        let Some(index) = self.doc.nodes.iter().position(|n| n.id == node_id) else {
+            let mut p = Problem::error(
+                "mmpipe::unknown_node",
+                format!("the metric names node `{node_id}`, which the pipeline does not have"),
+                span,
+                "unknown node",
+            );
+            if let Some(s) = did_you_mean(node_id, self.doc.nodes.iter().map(|n| n.id.as_str())) {
+                p = p.with_help(format!("did you mean `{s}`?"));
+            }
+            self.problems.push(p);
+            return None;
+        };
+        let op = self.doc.nodes[index]
+            .op
+            .as_ref()
+            .and_then(|(name, _)| self.registry.providers(name).first().cloned())?;
+        let Some(port_index) = op.schema.output_index(port) else {
+            let names: Vec<&str> = op.schema.outputs.iter().map(|p| p.name.as_str()).collect();
+            self.problems.push(
+                Problem::error(
+                    "mmpipe::unknown_port",
+                    format!(
+                        "node `{node_id}` ({}) has no output port `{port}`",
+                        op.schema.name
+                    ),
+                    span,
+                    "unknown output port",
+                )
+                .with_help(format!("output ports: {}", names.join(", "))),
+            );
+            return None;
+        };
+        let kind = &op.schema.outputs[port_index].kind;
+        if *kind != PortKind::Scalar {
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_metric",
+                format!("the metric `{text}` is {}, not a scalar", kind.describe()),
+                span,
+                "not a scalar",
+            ));
+            return None;
+        }
+        Some((index, port_index))
     }
 
     fn bind_op(&mut self, decl: &NodeDecl) -> Option<crate::loader::OpHandle> {

@@ -1,0 +1,364 @@
+//! Running a parameter sweep.
+//!
+//! A sweep varies one parameter of one node over a list of values and keeps
+//! the trial whose scalar metric is best (ties go to the earlier value; a
+//! failed trial or a NaN metric is never best). The run has three parts:
+//!
+//! 1. everything that does not depend on the swept node runs once;
+//! 2. for each value, the swept node and its descendants run again, reading
+//!    the results of part 1 — except nodes that write files;
+//! 3. the file-writing descendants run once, on the best trial's outputs.
+//!
+//! Only the best trial's outputs are kept between trials (a streaming
+//! argmin), so memory does not grow with the number of trials. Every trial
+//! is reported in a table, printed and written as CSV and Markdown.
+
+use crate::atomic::write_atomic;
+use crate::data::Data;
+use crate::exec::{Job, NodeTiming, PartOutput, RunError, RunOutput, Runtime};
+use crate::graph::{Goal, Graph, Sweep};
+use mmpipe_plugin_api::Value;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// One trial of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    /// The swept value.
+    pub value: Value,
+    /// The metric, when the trial succeeded.
+    pub metric: Option<f64>,
+    /// Wall time of the trial.
+    pub wall: Duration,
+    /// Why the trial failed.
+    pub error: Option<String>,
+}
+
+/// Every trial of a sweep and the one chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepReport {
+    /// Column name of the swept value.
+    pub column: String,
+    /// Name of the metric (`node.port`).
+    pub metric: String,
+    /// Minimize or maximize.
+    pub goal: Goal,
+    /// Trials in sweep order.
+    pub trials: Vec<Trial>,
+    /// Index of the best trial.
+    pub best: Option<usize>,
+}
+
+impl SweepReport {
+    /// The metric as printed in tables: enough digits to compare trials.
+    fn metric_text(m: Option<f64>) -> String {
+        match m {
+            Some(v) => format!("{v:.6}"),
+            None => "failed".to_string(),
+        }
+    }
+
+    fn value_text(v: &Value) -> String {
+        match v {
+            Value::Str(s) => s.clone(),
+            other => other.to_string(),
+        }
+    }
+
+    /// The trials as CSV: value, metric, best (1 for the chosen trial).
+    pub fn to_csv(&self) -> String {
+        let mut s = format!("{},{},best\n", self.column, self.metric);
+        for (i, t) in self.trials.iter().enumerate() {
+            let value = Self::value_text(&t.value);
+            let value = if value.contains([',', '"']) {
+                format!("\"{}\"", value.replace('"', "\"\""))
+            } else {
+                value
+            };
+            let metric = t.metric.map(|m| format!("{m}")).unwrap_or_default();
+            let _ = writeln!(s, "{value},{metric},{}", u8::from(Some(i) == self.best));
+        }
+        s
+    }
+
+    /// The trials as a Markdown table, the chosen one in bold.
+    pub fn to_markdown(&self) -> String {
+        let goal = match self.goal {
+            Goal::Minimize => "lowest",
+            Goal::Maximize => "highest",
+        };
+        let mut s = format!("| {} | {} |\n|---|---|\n", self.column, self.metric);
+        for (i, t) in self.trials.iter().enumerate() {
+            let (value, metric) = (Self::value_text(&t.value), Self::metric_text(t.metric));
+            if Some(i) == self.best {
+                let _ = writeln!(s, "| **{value}** | **{metric}** |");
+            } else {
+                let _ = writeln!(s, "| {value} | {metric} |");
+            }
+        }
+        match self.best {
+            Some(b) => {
+                let _ = write!(
+                    s,
+                    "\nChosen: {} = {} ({goal} {}).\n",
+                    self.column,
+                    Self::value_text(&self.trials[b].value),
+                    self.metric
+                );
+            }
+            None => s.push_str("\nNo trial succeeded.\n"),
+        }
+        s
+    }
+
+    /// A plain-text table for the terminal, with trial wall times.
+    pub fn to_text(&self) -> String {
+        let width = self
+            .trials
+            .iter()
+            .map(|t| Self::value_text(&t.value).len())
+            .max()
+            .unwrap_or(0)
+            .max(self.column.len());
+        let mut s = format!("{:<width$}  {:>12}  {:>9}\n", self.column, self.metric, "wall ms");
+        for (i, t) in self.trials.iter().enumerate() {
+            let mark = if Some(i) == self.best { "  <- best" } else { "" };
+            let _ = writeln!(
+                s,
+                "{:<width$}  {:>12}  {:>9.1}{mark}",
+                Self::value_text(&t.value),
+                Self::metric_text(t.metric),
+                t.wall.as_secs_f64() * 1e3
+            );
+            if let Some(e) = &t.error {
+                let _ = writeln!(s, "{:<width$}  {e}", "");
+            }
+        }
+        s
+    }
+}
+
+/// Outputs by node and port.
+type Values = Vec<Vec<Option<Data>>>;
+
+fn better(goal: Goal, candidate: f64, best: f64) -> bool {
+    match goal {
+        Goal::Minimize => candidate < best,
+        Goal::Maximize => candidate > best,
+    }
+}
+
+fn ports_read_by(graph: &Graph, readers: &[bool]) -> Vec<Vec<bool>> {
+    let mut keep: Vec<Vec<bool>> = graph
+        .nodes
+        .iter()
+        .map(|n| vec![false; n.op.schema.outputs.len()])
+        .collect();
+    for (i, node) in graph.nodes.iter().enumerate() {
+        if readers[i] {
+            for e in node.inputs.iter().flatten() {
+                keep[e.node][e.port] = true;
+            }
+        }
+    }
+    keep
+}
+
+fn merge(into: &mut [Vec<Option<Data>>], from: Vec<Vec<Option<Data>>>, only: &[bool]) {
+    for (i, ports) in from.into_iter().enumerate() {
+        if only[i] {
+            for (p, v) in ports.into_iter().enumerate() {
+                if v.is_some() {
+                    into[i][p] = v;
+                }
+            }
+        }
+    }
+}
+
+/// Runs a graph with its sweep (see the module docs).
+pub(crate) fn run(
+    rt: &Runtime,
+    graph: &Graph,
+    sweep: &Sweep,
+    start: Instant,
+) -> Result<RunOutput, Vec<RunError>> {
+    run_with(rt, graph, sweep, start, true)
+}
+
+/// Runs only the trials of a graph's sweep (parts 1 and 2): nothing is
+/// written. This is what calibration over a data set needs.
+pub fn measure(rt: &Runtime, graph: &Graph) -> Result<SweepReport, Vec<RunError>> {
+    let sweep = graph.sweep.as_ref().ok_or_else(Vec::new)?;
+    run_with(rt, graph, sweep, Instant::now(), false).map(|out| out.sweep.expect("a sweep report"))
+}
+
+fn run_with(
+    rt: &Runtime,
+    graph: &Graph,
+    sweep: &Sweep,
+    start: Instant,
+    write: bool,
+) -> Result<RunOutput, Vec<RunError>> {
+    let n = graph.nodes.len();
+    let downstream = graph.descendants(sweep.node);
+    let writers = graph.writers();
+    // Writers downstream of the swept node, and anything after them, run once
+    // at the end on the best trial.
+    let mut finals = vec![false; n];
+    for i in 0..n {
+        if downstream[i] && writers[i] {
+            for (j, d) in graph.descendants(i).into_iter().enumerate() {
+                finals[j] |= d;
+            }
+        }
+    }
+    let trial_nodes: Vec<bool> = (0..n).map(|i| downstream[i] && !finals[i]).collect();
+    let upstream: Vec<bool> = downstream.iter().map(|d| !d).collect();
+    let later: Vec<bool> = (0..n).map(|i| downstream[i]).collect();
+
+    let mut timings: Vec<NodeTiming> = Vec::new();
+    let mut files: Vec<PathBuf> = Vec::new();
+    let mut peak = 0;
+
+    // Part 1: upstream, once (without its writers when only measuring).
+    let mut job = Job::all(graph);
+    job.active = (0..n).map(|i| upstream[i] && (write || !writers[i])).collect();
+    job.keep = ports_read_by(graph, &later);
+    let part = rt.run_part(graph, &job)?;
+    let mut upstream_values = job.prefilled.clone();
+    merge(&mut upstream_values, part.values, &upstream);
+    timings.extend(part.timings);
+    files.extend(part.files);
+    peak = peak.max(part.peak_bytes);
+
+    // Part 2: the trials.
+    let mut keep = ports_read_by(graph, &finals);
+    keep[sweep.metric.0][sweep.metric.1] = true;
+    let mut trials = Vec::with_capacity(sweep.values.len());
+    // (trial, metric, the trial's outputs that the writers read)
+    let mut best: Option<(usize, f64, Values)> = None;
+    let mut first_errors: Option<Vec<RunError>> = None;
+    for (index, (value, param_value)) in sweep.values.iter().zip(&sweep.param_values).enumerate() {
+        let mut params = graph.nodes[sweep.node].params.clone();
+        if let Some(slot) = params.iter_mut().find(|(name, _)| *name == sweep.param) {
+            slot.1 = param_value.clone();
+        }
+        let mut job = Job {
+            active: trial_nodes.clone(),
+            prefilled: upstream_values.clone(),
+            keep: keep.clone(),
+            params: vec![None; n],
+        };
+        job.params[sweep.node] = Some(params);
+        let started = Instant::now();
+        let outcome = rt.run_part(graph, &job);
+        let wall = started.elapsed();
+        match outcome {
+            Ok(PartOutput {
+                values,
+                timings: t,
+                files: f,
+                peak_bytes,
+            }) => {
+                timings.extend(t);
+                files.extend(f);
+                peak = peak.max(peak_bytes);
+                let metric = match &values[sweep.metric.0][sweep.metric.1] {
+                    Some(Data::Scalar(m)) => *m,
+                    _ => f64::NAN,
+                };
+                let error = metric
+                    .is_nan()
+                    .then(|| format!("metric {} is NaN", sweep.metric_name));
+                trials.push(Trial {
+                    value: value.clone(),
+                    metric: (!metric.is_nan()).then_some(metric),
+                    wall,
+                    error,
+                });
+                if !metric.is_nan()
+                    && best
+                        .as_ref()
+                        .is_none_or(|(_, b, _)| better(sweep.goal, metric, *b))
+                {
+                    best = Some((index, metric, values));
+                }
+            }
+            Err(errors) => {
+                let message = errors
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join("; ");
+                trials.push(Trial {
+                    value: value.clone(),
+                    metric: None,
+                    wall,
+                    error: Some(message),
+                });
+                first_errors.get_or_insert(errors);
+            }
+        }
+        if rt.cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(vec![RunError::Cancelled]);
+        }
+    }
+    let report = SweepReport {
+        column: sweep.column.clone(),
+        metric: sweep.metric_name.clone(),
+        goal: sweep.goal,
+        trials,
+        best: best.as_ref().map(|(i, _, _)| *i),
+    };
+    if !write {
+        let mut out = PartOutput {
+            values: job.prefilled,
+            files,
+            timings,
+            peak_bytes: peak,
+        }
+        .into_output(graph, start);
+        out.results.clear();
+        out.sweep = Some(report);
+        return Ok(out);
+    }
+    // The trials table is written whatever the outcome, so failures are
+    // documented too.
+    for (ext, text) in [("csv", report.to_csv()), ("md", report.to_markdown())] {
+        let path = graph.output_dir.join(format!("{}.{ext}", sweep.table));
+        write_atomic(&path, text.as_bytes()).map_err(|e| {
+            vec![RunError::OutputFolder {
+                path: path.clone(),
+                reason: e.to_string(),
+            }]
+        })?;
+        files.push(path);
+    }
+    let Some((_, _, best_values)) = best else {
+        return Err(first_errors.unwrap_or_default());
+    };
+
+    // Part 3: the writers, on the best trial.
+    let mut values = upstream_values;
+    merge(&mut values, best_values, &trial_nodes);
+    let mut job = Job::all(graph);
+    job.active = finals.clone();
+    job.prefilled = values.clone();
+    let part = rt.run_part(graph, &job)?;
+    timings.extend(part.timings);
+    files.extend(part.files);
+    peak = peak.max(part.peak_bytes);
+    merge(&mut values, part.values, &finals);
+
+    let mut out = PartOutput {
+        values,
+        files,
+        timings,
+        peak_bytes: peak,
+    }
+    .into_output(graph, start);
+    out.sweep = Some(report);
+    Ok(out)
+}

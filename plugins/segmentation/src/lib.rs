@@ -1,0 +1,353 @@
+//! The Morphological Gradient Threshold (MGT) segmentation of the paper
+//! (Section 4, Table 4), as operators.
+//!
+//! * `symbol_map` (Eq. 6) turns the morphological gradient ρ and Laplacian Λ
+//!   into a three-level map: 128 where the gradient is below the threshold
+//!   (flat regions), 255 on the bright side of an edge (Λ ≥ 0), 0 on the dark
+//!   side (Λ < 0).
+//! * `binarize_symbols` turns that map into the binary image compared with
+//!   the ideal segmentation. The paper's wording is ambiguous, so the
+//!   readings are offered as rules (see [`Rule`]).
+//! * `boundary` gives the inner boundary of a binary mask, the ideal to
+//!   compare an edge map with.
+//!
+//! The threshold is chosen by sweeping it and measuring Baddeley's Δp
+//! against the ideal (the `delta_p` operator and the pipeline's `[sweep]`).
+
+use mmpipe_plugin_api::{
+    AnyImage, ChoiceVariant, Image, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType,
+    PixelFormat, PortSpec, RunContext, Value,
+};
+
+/// How the symbol-map threshold MGT is given.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// MGT = v.
+    Absolute(f64),
+    /// MGT = f · max ρ.
+    FractionOfMax(f64),
+    /// MGT = mean of ρ (the paper's Fig. 7a).
+    Mean,
+}
+
+impl Threshold {
+    /// Reads the `threshold` parameter value.
+    pub fn from_value(v: &Value) -> Result<Self, OpError> {
+        match v {
+            Value::Str(s) if s == "mean" => Ok(Threshold::Mean),
+            Value::Table(entries) if entries.len() == 1 => {
+                let (key, value) = &entries[0];
+                let x = value
+                    .as_f64()
+                    .ok_or_else(|| OpError::invalid_param(format!("`threshold.{key}` must be a number")))?;
+                match key.as_str() {
+                    "absolute" => Ok(Threshold::Absolute(x)),
+                    "fraction_of_max" => Ok(Threshold::FractionOfMax(x)),
+                    other => Err(OpError::invalid_param(format!(
+                        "unknown threshold variant `{other}`"
+                    ))),
+                }
+            }
+            other => Err(OpError::invalid_param(format!("invalid threshold {other}"))),
+        }
+    }
+
+    /// The threshold value for a gradient image.
+    ///
+    /// The maximum and the mean are taken in `f64` over the `f32` gradient;
+    /// the mean sums in a fixed order, so the result is reproducible.
+    pub fn resolve(self, gradient: &ImageView<'_, f32>) -> f64 {
+        match self {
+            Threshold::Absolute(v) => v,
+            Threshold::FractionOfMax(f) => {
+                let max = gradient
+                    .rows()
+                    .flatten()
+                    .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+                f * f64::from(max)
+            }
+            Threshold::Mean => {
+                let n = gradient.width() * gradient.height();
+                let sum: f64 = gradient
+                    .rows()
+                    .map(|r| r.iter().map(|&v| f64::from(v)).sum::<f64>())
+                    .sum();
+                sum / n.max(1) as f64
+            }
+        }
+    }
+}
+
+/// Eq. 6: the pixel-symbol map for a threshold `mgt`.
+pub fn symbol_map(gradient: &ImageView<'_, f32>, laplacian: &ImageView<'_, f32>, mgt: f64, out: &mut [u8]) {
+    let w = gradient.width();
+    for y in 0..gradient.height() {
+        let (g, l) = (gradient.row(y), laplacian.row(y));
+        for ((o, &rho), &lap) in out[y * w..(y + 1) * w].iter_mut().zip(g).zip(l) {
+            *o = if f64::from(rho) < mgt {
+                128
+            } else if lap >= 0.0 {
+                255
+            } else {
+                0
+            };
+        }
+    }
+}
+
+fn gray_f32<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, f32>, OpError> {
+    match ctx.image(port)? {
+        AnyImage::GrayF32(v) => Ok(v),
+        other => Err(OpError::unsupported_format(port, other.format())),
+    }
+}
+
+fn gray8<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, u8>, OpError> {
+    match ctx.image(port)? {
+        AnyImage::Gray8(v) => Ok(v),
+        other => Err(OpError::unsupported_format(port, other.format())),
+    }
+}
+
+fn copy_out(ctx: &RunContext<'_>, port: &str, img: &Image<u8>) -> Result<(), OpError> {
+    let mut out = ctx.alloc::<u8>(port, img.width(), img.height())?;
+    let w = img.width();
+    out.par_rows(ctx, |y, row| {
+        row.copy_from_slice(&img.pixels()[y * w..(y + 1) * w])
+    })
+}
+
+/// The `symbol_map` operator (Eq. 6).
+#[derive(Debug, Default)]
+pub struct SymbolMap;
+
+impl Operator for SymbolMap {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            "symbol_map",
+            "The pixel-symbol map of Eq. 6 from the morphological gradient and Laplacian",
+        )
+        .description(
+            "m = 128 where rho < MGT (no edge); 255 where rho >= MGT and Lambda >= 0 (bright side of an \
+                 edge); 0 where rho >= MGT and Lambda < 0 (dark side). The threshold MGT is given as an \
+                 absolute value, a fraction of the largest gradient (MGT = f * max rho, the paper's choice), \
+                 or the mean gradient (Fig. 7a); the value used is output as `mgt`. Comparisons are made in \
+                 f64 on the f32 inputs.",
+        )
+        .input(
+            PortSpec::image("gradient", &[PixelFormat::GrayF32]).doc("Morphological gradient rho (Eq. 4)."),
+        )
+        .input(
+            PortSpec::image("laplacian", &[PixelFormat::GrayF32])
+                .doc("Morphological Laplacian Lambda (Eq. 5)."),
+        )
+        .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("The symbol map: 0, 128 or 255."))
+        .output(PortSpec::scalar("mgt").doc("The threshold MGT that was used."))
+        .param(
+            ParamSpec::new(
+                "threshold",
+                ParamType::Choice(vec![
+                    ChoiceVariant {
+                        name: "fraction_of_max".into(),
+                        value: Some((Some(0.0), Some(1.0))),
+                        doc: "MGT = f * max rho".into(),
+                    },
+                    ChoiceVariant {
+                        name: "absolute".into(),
+                        value: Some((Some(0.0), None)),
+                        doc: "MGT = v".into(),
+                    },
+                    ChoiceVariant {
+                        name: "mean".into(),
+                        value: None,
+                        doc: "MGT = mean of rho".into(),
+                    },
+                ]),
+            )
+            .default(Value::Table(vec![("fraction_of_max".into(), Value::Float(0.9))]))
+            .doc("The morphological gradient threshold MGT."),
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let gradient = gray_f32(ctx, "gradient")?;
+        let laplacian = gray_f32(ctx, "laplacian")?;
+        let (w, h) = (gradient.width(), gradient.height());
+        if (laplacian.width(), laplacian.height()) != (w, h) {
+            return Err(OpError::invalid_input(format!(
+                "gradient is {w}x{h} but laplacian is {}x{}",
+                laplacian.width(),
+                laplacian.height()
+            )));
+        }
+        let mgt = Threshold::from_value(ctx.param("threshold")?)?.resolve(&gradient);
+        let mut map = Image::<u8>::new(w, h);
+        symbol_map(&gradient, &laplacian, mgt, map.pixels_mut());
+        copy_out(ctx, "image", &map)?;
+        ctx.set_scalar("mgt", mgt)
+    }
+}
+
+/// How the three-level symbol map becomes a binary image (Section 4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// The paper's literal reading: true where m ≥ MGT (the symbol value
+    /// compared with the gradient threshold).
+    Paper,
+    /// True on edges: m ∈ {0, 255}, i.e. ρ ≥ MGT.
+    Edges,
+    /// True on the bright side of edges: m = 255.
+    Bright,
+    /// True on the dark side of edges: m = 0.
+    Dark,
+}
+
+impl Rule {
+    /// Every rule and its name.
+    pub const ALL: [(&'static str, Rule); 4] = [
+        ("paper", Rule::Paper),
+        ("edges", Rule::Edges),
+        ("bright", Rule::Bright),
+        ("dark", Rule::Dark),
+    ];
+
+    /// Parses a rule name.
+    pub fn from_name(name: &str) -> Option<Rule> {
+        Rule::ALL.iter().find(|(n, _)| *n == name).map(|(_, r)| *r)
+    }
+
+    /// Whether symbol `m` is true under this rule.
+    pub fn apply(self, m: u8, mgt: f64) -> bool {
+        match self {
+            Rule::Paper => f64::from(m) >= mgt,
+            Rule::Edges => m != 128,
+            Rule::Bright => m == 255,
+            Rule::Dark => m == 0,
+        }
+    }
+}
+
+/// The `binarize_symbols` operator.
+#[derive(Debug, Default)]
+pub struct BinarizeSymbols;
+
+impl Operator for BinarizeSymbols {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new("binarize_symbols", "Binarizes a symbol map (Section 4.2) by one of several rules")
+            .description(
+                "The paper binarizes the symbol map \"with the same threshold MGT\", which can be read \
+                 several ways. rule = \"paper\": true where m >= MGT (needs the `mgt` input); \"edges\": true \
+                 where rho >= MGT (m is 0 or 255); \"bright\": m = 255; \"dark\": m = 0. Output: 255 true, 0 \
+                 false. The default rule was chosen by measuring mean delta_p on real images with ground \
+                 truth (docs/mgt-calibration.md).",
+            )
+            .input(PortSpec::image("symbols", &[PixelFormat::Gray8]).doc("A symbol map (0, 128, 255)."))
+            .input(PortSpec::scalar("mgt").optional().doc("The threshold MGT; needed by rule \"paper\"."))
+            .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("Binary image: 255 true, 0 false."))
+            .param(
+                ParamSpec::enumeration("rule", &["paper", "edges", "bright", "dark"])
+                    .default("bright")
+                    .doc("Which symbols become true."),
+            )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let symbols = gray8(ctx, "symbols")?;
+        let rule = Rule::from_name(ctx.str("rule")?).ok_or_else(|| OpError::invalid_param("unknown rule"))?;
+        let mgt = if rule == Rule::Paper {
+            if !ctx.has_input("mgt") {
+                return Err(OpError::invalid_input(
+                    "rule \"paper\" compares with MGT: connect the `mgt` input",
+                ));
+            }
+            ctx.scalar("mgt")?
+        } else {
+            0.0
+        };
+        let mut out = ctx.alloc::<u8>("image", symbols.width(), symbols.height())?;
+        out.par_rows(ctx, |y, row| {
+            for (o, &m) in row.iter_mut().zip(symbols.row(y)) {
+                *o = if rule.apply(m, mgt) { 255 } else { 0 };
+            }
+        })
+    }
+}
+
+/// Inner boundary of a binary mask: true pixels with at least one false
+/// neighbour in the given connectivity (pixels outside the image are
+/// ignored, so the image border is not a boundary).
+pub fn inner_boundary(mask: &ImageView<'_, u8>, eight_connected: bool, out: &mut [u8]) {
+    let (w, h) = (mask.width(), mask.height());
+    for y in 0..h {
+        for x in 0..w {
+            let inside = mask.get(x, y) != 0;
+            let mut edge = false;
+            if inside {
+                'n: for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        if (dx == 0 && dy == 0) || (!eight_connected && dx != 0 && dy != 0) {
+                            continue;
+                        }
+                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                        if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                            continue;
+                        }
+                        if mask.get(nx as usize, ny as usize) == 0 {
+                            edge = true;
+                            break 'n;
+                        }
+                    }
+                }
+            }
+            out[y * w + x] = if edge { 255 } else { 0 };
+        }
+    }
+}
+
+/// The `boundary` operator.
+#[derive(Debug, Default)]
+pub struct Boundary;
+
+impl Operator for Boundary {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new("boundary", "Inner boundary of a binary mask")
+            .description(
+                "True pixels of the mask (non-zero) that have a false neighbour: X minus its erosion by a \
+                 3x3 square (connectivity 8, the default) or by a cross (connectivity 4). Pixels outside the \
+                 image are ignored, as in erosion, so the image border is not a boundary. This is the ideal \
+                 to compare an edge map with.",
+            )
+            .input(PortSpec::image("mask", &[PixelFormat::Gray8]).doc("Binary mask (non-zero = true)."))
+            .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("Boundary: 255 on it, 0 elsewhere."))
+            .param(
+                ParamSpec::int("connectivity", Some(4), Some(8))
+                    .default(8)
+                    .doc("Neighbours that count: 8 (square) or 4 (cross); 4 gives a thicker boundary."),
+            )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let mask = gray8(ctx, "mask")?;
+        let eight = match ctx.i64("connectivity")? {
+            8 => true,
+            4 => false,
+            other => {
+                return Err(OpError::invalid_param(format!(
+                    "connectivity must be 4 or 8, got {other}"
+                )))
+            }
+        };
+        let mut out = Image::<u8>::new(mask.width(), mask.height());
+        inner_boundary(&mask, eight, out.pixels_mut());
+        copy_out(ctx, "image", &out)
+    }
+}
+
+mmpipe_plugin_api::export_plugin! {
+    name: "segmentation",
+    version: env!("CARGO_PKG_VERSION"),
+    operators: [SymbolMap, BinarizeSymbols, Boundary],
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,186 @@
+use super::*;
+use mmpipe_plugin_api::testing::{self, TestInput};
+use mmpipe_plugin_api::OwnedImage;
+use proptest::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn fixtures() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/fixtures");
+    if dir.join("cases.json").is_file() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "\n!!!!!!!! WARNING: {} is missing: segmentation fixture tests check NOTHING !!!!!!!!\n",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn read_png(path: &Path) -> Image<u8> {
+    let img = image::open(path).unwrap().to_luma8();
+    Image::from_vec(img.width() as usize, img.height() as usize, img.into_raw())
+}
+
+fn read_npy_f32(path: &Path) -> Image<f32> {
+    let bytes = std::fs::read(path).unwrap();
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(header.contains("'<f4'"), "{header}");
+    let dims: Vec<usize> = header
+        .split("'shape': (")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap()
+        .split(',')
+        .filter_map(|d| d.trim().parse().ok())
+        .collect();
+    let data = bytes[10 + header_len..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    Image::from_vec(dims[1], dims[0], data)
+}
+
+#[test]
+fn symbol_map_fixture_cases() {
+    let Some(dir) = fixtures() else { return };
+    let cases: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("cases.json")).unwrap()).unwrap();
+    let mut checked = 0;
+    for case in cases["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["op"] == "symbol_map")
+    {
+        let id = case["id"].as_str().unwrap();
+        let gradient = read_npy_f32(&dir.join(case["inputs"]["gradient"].as_str().unwrap()));
+        let laplacian = read_npy_f32(&dir.join(case["inputs"]["laplacian"].as_str().unwrap()));
+        let threshold = match &case["params"]["threshold"] {
+            serde_json::Value::String(s) => Value::Str(s.clone()),
+            serde_json::Value::Object(m) => {
+                let (k, v) = m.iter().next().unwrap();
+                Value::Table(vec![(k.clone(), Value::Float(v.as_f64().unwrap()))])
+            }
+            other => panic!("{id}: {other}"),
+        };
+        let out = testing::run(
+            &SymbolMap,
+            &[("gradient", gradient.into()), ("laplacian", laplacian.into())],
+            &[("threshold", threshold)],
+        )
+        .unwrap();
+        let expected = read_png(&dir.join(case["expected"].as_str().unwrap()));
+        let actual = out.image("image").as_gray8().unwrap().clone();
+        let wrong = actual
+            .pixels()
+            .iter()
+            .zip(expected.pixels())
+            .filter(|(a, e)| a != e)
+            .count();
+        assert_eq!(wrong, 0, "{id}: {wrong} pixels differ");
+        let mgt = case["mgt"].as_f64().unwrap();
+        assert!(
+            (out.scalar("mgt") - mgt).abs() <= 0.05 + 1e-6 * mgt,
+            "{id}: mgt {} vs {mgt}",
+            out.scalar("mgt")
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 9);
+}
+
+/// The fixtures' ideal edge maps are the inner boundaries of their masks.
+#[test]
+fn boundary_matches_the_fixture_boundaries() {
+    let Some(dir) = fixtures() else { return };
+    let mut checked = 0;
+    for entry in std::fs::read_dir(dir.join("inputs")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let Some(stem) = name.strip_suffix("_mask.png") else {
+            continue;
+        };
+        if stem.ends_with("_eroded") {
+            continue;
+        }
+        let mask = read_png(&path);
+        let expected = read_png(&dir.join(format!("inputs/{stem}_boundary.png")));
+        let out = testing::run(&Boundary, &[("mask", mask.into())], &[]).unwrap();
+        assert_eq!(out.image("image").as_gray8().unwrap(), &expected, "{stem}");
+        checked += 1;
+    }
+    assert!(checked >= 4);
+}
+
+#[test]
+fn eq6_levels() {
+    let g = Image::from_vec(4, 1, vec![0.0f32, 5.0, 5.0, 10.0]);
+    let l = Image::from_vec(4, 1, vec![1.0f32, 1.0, -1.0, 0.0]);
+    let out = testing::run(
+        &SymbolMap,
+        &[
+            ("gradient", TestInput::Image(OwnedImage::GrayF32(g))),
+            ("laplacian", l.into()),
+        ],
+        &[(
+            "threshold",
+            Value::Table(vec![("absolute".into(), Value::Float(5.0))]),
+        )],
+    )
+    .unwrap();
+    assert_eq!(
+        out.image("image").as_gray8().unwrap().pixels(),
+        &[128, 255, 0, 255]
+    );
+    assert_eq!(out.scalar("mgt"), 5.0);
+}
+
+#[test]
+fn rules() {
+    let symbols = Image::from_vec(3, 1, vec![0u8, 128, 255]);
+    let run = |rule: &str, mgt: Option<f64>| {
+        let mut inputs: Vec<(&str, TestInput)> = vec![("symbols", symbols.clone().into())];
+        if let Some(m) = mgt {
+            inputs.push(("mgt", Value::Float(m).into()));
+        }
+        testing::run(&BinarizeSymbols, &inputs, &[("rule", Value::Str(rule.into()))])
+            .map(|o| o.image("image").as_gray8().unwrap().pixels().to_vec())
+    };
+    assert_eq!(run("edges", None).unwrap(), [255, 0, 255]);
+    assert_eq!(run("bright", None).unwrap(), [0, 0, 255]);
+    assert_eq!(run("dark", None).unwrap(), [255, 0, 0]);
+    assert_eq!(run("paper", Some(100.0)).unwrap(), [0, 255, 255]);
+    assert_eq!(run("paper", Some(200.0)).unwrap(), [0, 0, 255]);
+    assert!(run("paper", None).unwrap_err().message.contains("mgt"));
+}
+
+proptest! {
+    #[test]
+    fn boundary_is_mask_minus_its_erosion(w in 1usize..12, h in 1usize..12, seed in any::<u64>()) {
+        let mask = Image::from_fn(w, h, |x, y| {
+            let s = (seed ^ (x as u64 * 0x9E37_79B9) ^ (y as u64 * 0x85EB_CA6B)).wrapping_mul(6364136223846793005);
+            if (s >> 33) % 3 == 0 { 0 } else { 255 }
+        });
+        let mut out = vec![0u8; w * h];
+        inner_boundary(&mask.view(), true, &mut out);
+        for y in 0..h {
+            for x in 0..w {
+                let inside = mask.get(x, y) != 0;
+                let mut eroded = inside;
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                        if nx >= 0 && ny >= 0 && nx < w as i64 && ny < h as i64 && mask.get(nx as usize, ny as usize) == 0 {
+                            eroded = false;
+                        }
+                    }
+                }
+                prop_assert_eq!(out[y * w + x] == 255, inside && !eroded);
+            }
+        }
+    }
+}
