@@ -18,9 +18,19 @@ fn shipped_pipelines_run_and_their_outputs_match_the_snapshots() {
             .collect();
         files.sort();
         assert!(!files.is_empty(), "{}: wrote nothing\n{out}", rel.display());
+        // Images as digests; tables (sweep trials) verbatim from their
+        // Markdown form, whose metrics are rounded to 6 decimals.
         let report: Vec<String> = files
             .iter()
-            .map(|f| format!("{}: {}", f.file_name().unwrap().to_string_lossy(), digest(f)))
+            .filter(|f| f.extension().is_none_or(|e| e != "csv"))
+            .map(|f| {
+                let name = f.file_name().unwrap().to_string_lossy().into_owned();
+                if f.extension().is_some_and(|e| e == "md") {
+                    format!("{name}:\n{}", std::fs::read_to_string(f).unwrap())
+                } else {
+                    format!("{name}: {}", digest(f))
+                }
+            })
             .collect();
         insta::assert_snapshot!(report.join("\n"));
     });

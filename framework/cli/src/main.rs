@@ -8,7 +8,10 @@
 //! 2 the command line or the pipeline is invalid (nothing ran).
 
 mod apply;
+mod batch;
 mod calibrate;
+mod docs;
+mod graph;
 mod inspect;
 mod report;
 
@@ -60,6 +63,12 @@ enum Command {
         /// Print the wall time of every node and the total.
         #[arg(long)]
         profile: bool,
+        /// Batch mode: write each input's outputs to DIR/<name>/ (inputs given as --input GLOB or --input INDEX.csv).
+        #[arg(long, value_name = "DIR")]
+        output: Option<PathBuf>,
+        /// Batch mode: take the K-th of N shares of the inputs (1-based), e.g. for array jobs.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
     },
     /// Check a pipeline without running any operator.
     Validate {
@@ -77,6 +86,25 @@ enum Command {
     Apply(apply::ApplyArgs),
     /// Pick a sweep's best value over a data set of (image, ideal) pairs.
     Calibrate(calibrate::CalibrateArgs),
+    /// Draw a pipeline as a graph (Graphviz DOT or Mermaid).
+    Graph {
+        #[command(flatten)]
+        pipeline: PipelineArgs,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = GraphFormat::Dot)]
+        format: GraphFormat,
+    },
+    /// Print the reference of every loaded operator as Markdown.
+    Docs,
+}
+
+/// Formats of `mmpipe graph`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum GraphFormat {
+    /// Graphviz DOT (`dot -Tpng`).
+    Dot,
+    /// A Mermaid flowchart (renders on GitHub).
+    Mermaid,
 }
 
 /// The pipeline file and what changes it before validation.
@@ -87,9 +115,43 @@ pub struct PipelineArgs {
     /// Override a parameter: NODE.PARAM=VALUE (VALUE is TOML, or a string).
     #[arg(long = "set", value_name = "NODE.PARAM=VALUE")]
     sets: Vec<String>,
-    /// Replace a named input of the pipeline ([pipeline] inputs) by an image file: NAME=FILE.
+    /// Replace a named input of the pipeline ([pipeline] inputs) by an image file: NAME=FILE; with --output, a GLOB or INDEX.csv runs a batch.
     #[arg(long = "input", value_name = "NAME=FILE")]
     inputs: Vec<String>,
+}
+
+/// The names in `[pipeline] inputs` of a pipeline file (empty when unreadable:
+/// validation reports that).
+fn declared_inputs(file: &std::path::Path) -> Vec<String> {
+    let text = std::fs::read_to_string(file).unwrap_or_default();
+    toml::from_str::<toml::Table>(&text)
+        .ok()
+        .and_then(|t| {
+            t.get("pipeline")?
+                .get("inputs")?
+                .as_table()
+                .map(|i| i.keys().cloned().collect())
+        })
+        .unwrap_or_default()
+}
+
+/// Whether an `--input` value is `NAME=FILE` for a declared input.
+fn is_named_input(value: &str, declared: &[String]) -> bool {
+    value
+        .split_once('=')
+        .is_some_and(|(name, _)| declared.iter().any(|d| d == name))
+}
+
+/// Stops gracefully on the first Ctrl-C (no new operator starts, running
+/// ones finish, so no file is half-written) and at once on the second.
+fn handle_interrupts(rt: &Runtime) {
+    let cancel = rt.cancel.clone();
+    let _ = ctrlc::set_handler(move || {
+        if cancel.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing running operators (Ctrl-C again to quit at once)");
+    });
 }
 
 impl PipelineArgs {
@@ -132,8 +194,59 @@ fn main() -> ExitCode {
             pipeline,
             output_dir,
             profile,
+            output,
+            shard,
         } => {
             let registry = load_registry(&cli.global);
+            let declared = declared_inputs(&pipeline.file);
+            let (named, sources): (Vec<String>, Vec<String>) = pipeline
+                .inputs
+                .iter()
+                .cloned()
+                .partition(|i| is_named_input(i, &declared) || output.is_none());
+            if let Some(output) = output {
+                if sources.is_empty() {
+                    return report::usage_error(
+                        "--output runs a batch: give the inputs as --input GLOB or --input INDEX.csv",
+                    );
+                }
+                let default_input = declared
+                    .iter()
+                    .find(|d| *d == "image")
+                    .or(declared.first())
+                    .cloned()
+                    .unwrap_or_else(|| "image".to_string());
+                let mut items = Vec::new();
+                for source in &sources {
+                    match batch::expand(source, &declared, &default_input) {
+                        Ok(more) => items.extend(more),
+                        Err(e) => return report::usage_error(&e),
+                    }
+                }
+                if let Some(shard) = shard {
+                    let (k, n) = match batch::parse_shard(shard) {
+                        Ok(s) => s,
+                        Err(e) => return report::usage_error(&e),
+                    };
+                    items = items
+                        .into_iter()
+                        .enumerate()
+                        .filter(|(i, _)| i % n == k - 1)
+                        .map(|(_, it)| it)
+                        .collect();
+                }
+                let rt = match runtime(&cli.global) {
+                    Ok(rt) => rt,
+                    Err(code) => return code,
+                };
+                handle_interrupts(&rt);
+                let mut base = pipeline.options(None);
+                base.inputs = named;
+                return batch::run(&pipeline.file, &base, items, output, &registry, &rt);
+            }
+            if shard.is_some() {
+                return report::usage_error("--shard needs a batch (--input GLOB_OR_CSV --output DIR)");
+            }
             let checked = load_file(&pipeline.file, &pipeline.options(output_dir.clone()), &registry);
             eprint!(
                 "{}",
@@ -146,6 +259,7 @@ fn main() -> ExitCode {
                 Ok(rt) => rt,
                 Err(code) => return code,
             };
+            handle_interrupts(&rt);
             match rt.run(&graph) {
                 Ok(out) => {
                     if let Some(sweep) = &out.sweep {
@@ -203,6 +317,30 @@ fn main() -> ExitCode {
                 Err(code) => return code,
             };
             apply::apply(args, &registry, &rt, color)
+        }
+        Command::Graph { pipeline, format } => {
+            let registry = load_registry(&cli.global);
+            let checked = load_file(&pipeline.file, &pipeline.options(None), &registry);
+            eprint!(
+                "{}",
+                mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
+            );
+            let Some(g) = checked.graph else {
+                return report::invalid(&checked.problems);
+            };
+            print!(
+                "{}",
+                match format {
+                    GraphFormat::Dot => graph::dot(&g),
+                    GraphFormat::Mermaid => graph::mermaid(&g),
+                }
+            );
+            ExitCode::SUCCESS
+        }
+        Command::Docs => {
+            let registry = load_registry(&cli.global);
+            print!("{}", docs::reference(&registry));
+            ExitCode::SUCCESS
         }
         Command::Calibrate(args) => {
             let registry = load_registry(&cli.global);

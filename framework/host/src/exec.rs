@@ -143,6 +143,12 @@ impl Runtime {
         self.pool.current_num_threads()
     }
 
+    /// Runs `f` on the runtime's pool (so that batch items and the nodes
+    /// and loops inside them share the one pool).
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        self.pool.install(f)
+    }
+
     /// Runs a validated graph (with its sweep, if it has one).
     pub fn run(&self, graph: &Graph) -> Result<RunOutput, Vec<RunError>> {
         let start = Instant::now();

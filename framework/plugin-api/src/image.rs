@@ -233,6 +233,29 @@ impl<'a, T: Pixel> ImageMut<'a, T> {
         }
     }
 
+    /// Splits the image into disjoint writable bands of `band_rows`
+    /// consecutive rows (the last band may be shorter), top to bottom, like
+    /// [`slice::chunks_mut`]. For kernels that carry state from one row to
+    /// the next (a sliding window over rows), which [`ImageMut::par_rows`]
+    /// cannot express: hand the bands to [`crate::RunContext::parallel_for`]
+    /// tasks, one band per task. Panics when `band_rows` is 0.
+    pub fn bands_mut(&mut self, band_rows: usize) -> Vec<ImageMut<'_, T>> {
+        assert!(band_rows > 0, "a band needs at least one row");
+        (0..self.height)
+            .step_by(band_rows)
+            .map(|y0| ImageMut {
+                // Row `y0` of this buffer. The bands cover disjoint row
+                // ranges and borrow `self` mutably, so each is the only
+                // access to its rows, as `row_mut` requires.
+                ptr: self.ptr.wrapping_add(y0 * self.stride),
+                width: self.width,
+                height: band_rows.min(self.height - y0),
+                stride: self.stride,
+                _borrow: std::marker::PhantomData,
+            })
+            .collect()
+    }
+
     /// Splits the image into disjoint row bands for parallel writing: calls
     /// `f(y, row)` for every row, spreading bands over the host's pool.
     pub fn par_rows<F>(&mut self, ctx: &crate::RunContext<'_>, f: F) -> Result<(), crate::OpError>
@@ -480,6 +503,25 @@ mod tests {
         let v = ImageView::new(&data, 2, 2, 3);
         assert_eq!(v.row(1), &[3, 4]);
         assert_eq!(v.to_image().pixels(), &[1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn bands_cover_every_row_once() {
+        // 3x5 image with stride 4; the padding holds 99 and must survive.
+        let mut data = vec![99u8; 4 * 4 + 3];
+        let mut img = ImageMut::from_slice(&mut data, 3, 5, 4);
+        let bands = img.bands_mut(2);
+        assert_eq!(bands.iter().map(|b| b.height()).collect::<Vec<_>>(), [2, 2, 1]);
+        for (i, mut band) in bands.into_iter().enumerate() {
+            for y in 0..band.height() {
+                band.row_mut(y).fill((i * 2 + y) as u8);
+            }
+        }
+        let v = img.as_view();
+        assert_eq!(v.to_image().pixels(), &[0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]);
+        assert!(data[3..16].iter().step_by(4).all(|&p| p == 99));
+        let mut empty: Vec<u8> = Vec::new();
+        assert!(ImageMut::from_slice(&mut empty, 0, 0, 0).bands_mut(3).is_empty());
     }
 
     #[test]
