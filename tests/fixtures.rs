@@ -159,8 +159,13 @@ fn oracle_mgt_sweeps_through_the_shipped_pipeline() {
             .iter()
             .map(|f| f.to_string())
             .collect();
+        // The edge rule compares with the ideal's boundary (the case gives it
+        // as the ideal; the boundary of a boundary is itself), region rules
+        // with the filled ideal.
+        let pipeline = if p["rule"] == "edges" { "pipelines/mgt.toml" } else { "pipelines/mgt-regions.toml" };
         let mut cmd = mmpipe();
-        cmd.args(["run", "pipelines/mgt.toml", "--output-dir"]).arg(&dir);
+        cmd.args(["run", pipeline, "--output-dir"]).arg(&dir);
+        cmd.arg("--set").arg(format!("sweep.values=[{}]", fractions.join(", ")));
         for (input, file) in case["inputs"].as_object().unwrap() {
             cmd.arg("--input").arg(format!(
                 "{input}={}",

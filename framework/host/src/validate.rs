@@ -234,6 +234,10 @@ fn apply_sets(doc: &mut Document, sets: &[String], sources: &mut Sources, proble
             name: param.to_string(),
             span: Span::new(id, node_id.len() + 1..target.len()),
         };
+        if node_id == "sweep" && !doc.nodes.iter().any(|n| n.id == "sweep") {
+            set_sweep(doc, &key, value, problems);
+            continue;
+        }
         match doc.nodes.iter_mut().find(|n| n.id == node_id) {
             Some(node) => match node.params.iter_mut().find(|(k, _)| k.name == param) {
                 Some(entry) => *entry = (key, value),
@@ -332,6 +336,47 @@ fn apply_inputs(doc: &mut Document, inputs: &[String], sources: &mut Sources, pr
                 )],
             },
         );
+    }
+}
+
+/// `--set sweep.KEY=VALUE`: changes the pipeline's `[sweep]`.
+fn set_sweep(doc: &mut Document, key: &document::SKey, value: SValue, problems: &mut Vec<Problem>) {
+    let Some(sweep) = doc.sweep.as_mut() else {
+        problems.push(Problem::error(
+            "mmpipe::bad_set",
+            "`--set sweep.*` changes a sweep, but the pipeline has no [sweep]",
+            key.span,
+            "no sweep",
+        ));
+        return;
+    };
+    let text = |v: &SValue| v.as_str().map(|s| (s.to_string(), v.span));
+    let string_key = |slot: &mut Option<(String, Span)>, problems: &mut Vec<Problem>| match text(&value) {
+        Some(t) => *slot = Some(t),
+        None => problems.push(Problem::error(
+            "mmpipe::wrong_type",
+            format!("`sweep.{}` must be a string", key.name),
+            value.span,
+            "expected a string",
+        )),
+    };
+    match key.name.as_str() {
+        "values" => {
+            sweep.values = Some(value.clone());
+            sweep.range = None;
+        }
+        "range" => {
+            sweep.range = Some(value.clone());
+            sweep.values = None;
+        }
+        "param" => string_key(&mut sweep.param, problems),
+        "metric" => string_key(&mut sweep.metric, problems),
+        "goal" => string_key(&mut sweep.goal, problems),
+        "table" => string_key(&mut sweep.table, problems),
+        other => problems.push(
+            Problem::error("mmpipe::unknown_key", format!("unknown key `{other}` in [sweep]"), key.span, "unknown key")
+                .with_help("[sweep] takes param, values, range, metric, goal, table"),
+        ),
     }
 }
 

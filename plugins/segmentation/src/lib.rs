@@ -246,7 +246,7 @@ impl Operator for BinarizeSymbols {
             .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("Binary image: 255 true, 0 false."))
             .param(
                 ParamSpec::enumeration("rule", &["paper", "edges", "bright", "dark"])
-                    .default("bright")
+                    .default("edges")
                     .doc("Which symbols become true."),
             )
     }
