@@ -162,10 +162,15 @@ fn oracle_mgt_sweeps_through_the_shipped_pipeline() {
         // The edge rule compares with the ideal's boundary (the case gives it
         // as the ideal; the boundary of a boundary is itself), region rules
         // with the filled ideal.
-        let pipeline = if p["rule"] == "edges" { "pipelines/mgt.toml" } else { "pipelines/mgt-regions.toml" };
+        let pipeline = if p["rule"] == "edges" {
+            "pipelines/mgt.toml"
+        } else {
+            "pipelines/mgt-regions.toml"
+        };
         let mut cmd = mmpipe();
         cmd.args(["run", pipeline, "--output-dir"]).arg(&dir);
-        cmd.arg("--set").arg(format!("sweep.values=[{}]", fractions.join(", ")));
+        cmd.arg("--set")
+            .arg(format!("sweep.values=[{}]", fractions.join(", ")));
         for (input, file) in case["inputs"].as_object().unwrap() {
             cmd.arg("--input").arg(format!(
                 "{input}={}",

@@ -237,3 +237,40 @@ fn plugins_beside_the_binary_are_found() {
     assert_eq!(code, 0, "{err}");
     assert!(out.starts_with("brighten 0.1.0\n"), "{out}");
 }
+
+/// `mmpipe new-plugin` makes a crate that passes its own test, builds, and
+/// loads.
+#[test]
+fn a_scaffolded_plugin_builds_tests_and_loads() {
+    let dir = temp_dir("scaffold");
+    let (code, out, err) = run(mmpipe().args(["new-plugin", "my-invert", "--dir"]).arg(&dir));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("created"), "{out}");
+    let root = dir.join("my-invert");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let target = crate::support::repo().join("target/scaffold-test");
+    for args in [
+        &["test", "--offline", "--quiet"][..],
+        &["build", "--offline", "--quiet"][..],
+    ] {
+        let status = std::process::Command::new(&cargo)
+            .args(args)
+            .arg("--target-dir")
+            .arg(&target)
+            .current_dir(&root)
+            .env_remove("RUSTFLAGS")
+            .status()
+            .unwrap();
+        assert!(status.success(), "cargo {args:?} in the scaffold");
+    }
+    let (code, out, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(target.join("debug"))
+        .args(["inspect", "my_invert"]));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("my_invert — Inverts an 8-bit image"), "{out}");
+    // Refuses to overwrite.
+    let (code, _, err) = run(mmpipe().args(["new-plugin", "my-invert", "--dir"]).arg(&dir));
+    assert_eq!(code, 2);
+    assert!(err.contains("already exists"), "{err}");
+}

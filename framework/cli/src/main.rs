@@ -14,6 +14,7 @@ mod docs;
 mod graph;
 mod inspect;
 mod report;
+mod scaffold;
 
 use clap::{Args, Parser, Subcommand};
 use mmpipe_host::{load_file, LoadOptions, Registry, Runtime, SearchPath};
@@ -96,6 +97,17 @@ enum Command {
     },
     /// Print the reference of every loaded operator as Markdown.
     Docs,
+    /// Create a new plugin crate (builds, has a test, loads).
+    NewPlugin {
+        /// Crate and operator name.
+        name: String,
+        /// Folder to create it in.
+        #[arg(long, default_value = ".")]
+        dir: PathBuf,
+        /// Path of the mmpipe-plugin-api crate to depend on.
+        #[arg(long, value_name = "PATH")]
+        api: Option<PathBuf>,
+    },
 }
 
 /// Formats of `mmpipe graph`.
@@ -336,6 +348,20 @@ fn main() -> ExitCode {
                 }
             );
             ExitCode::SUCCESS
+        }
+        Command::NewPlugin { name, dir, api } => {
+            let api = api.clone().unwrap_or_else(scaffold::default_api_path);
+            match scaffold::new_plugin(name, dir, &api) {
+                Ok(root) => {
+                    println!("created {}", report::display_path(&root));
+                    println!(
+                        "next: cd {} && cargo test && cargo build --release",
+                        report::display_path(&root)
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => report::usage_error(&e),
+            }
         }
         Command::Docs => {
             let registry = load_registry(&cli.global);
