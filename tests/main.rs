@@ -9,6 +9,7 @@ mod support;
 mod cli;
 mod diagnostics;
 mod fixtures;
+mod hostile;
 mod pipelines;
 mod plugins;
 mod regression;

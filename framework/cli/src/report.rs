@@ -35,6 +35,17 @@ pub fn run_failed(errors: &[RunError]) -> ExitCode {
     for e in errors {
         eprintln!("error: {e}");
     }
+    if errors.iter().any(|e| {
+        matches!(
+            e,
+            RunError::Node {
+                kind: mmpipe_plugin_api::ErrorKind::Limit,
+                ..
+            }
+        )
+    }) {
+        eprintln!("help: raise the pixel limit with --max-pixels N if the image is meant to be that large");
+    }
     eprintln!(
         "error: the run failed; files written before the failure are complete, nothing was half-written"
     );
