@@ -286,3 +286,47 @@ fn batches_go_on_past_a_bad_input_and_shards_split_the_work() {
     seen.sort();
     assert_eq!(seen, ["a", "b", "c", "d"], "the shards cover every input once");
 }
+
+#[test]
+fn json_output_for_scripts() {
+    let (code, out, _) = run(mmpipe().args(["validate", "--json", "tests/pipelines/broken/bad-enum.toml"]));
+    assert_eq!(code, 2);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["problems"][0]["code"], "mmpipe::bad_enum");
+    assert_eq!(
+        v["problems"][0]["location"],
+        "tests/pipelines/broken/bad-enum.toml:7:10"
+    );
+
+    let (code, out, _) = run(mmpipe().args(["plugins", "--json"]));
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["plugins"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|p| p["name"] == "morphology" && p["abi"] == "1.0"));
+
+    let (code, out, _) = run(mmpipe().args(["inspect", "erode", "--json"]));
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v[0]["schema"]["params"][0]["name"], "se");
+
+    let dir = temp_dir("json-run");
+    let (code, out, err) = run(mmpipe()
+        .args([
+            "-q",
+            "run",
+            "pipelines/smooth-erode-dilate.toml",
+            "--json",
+            "--output-dir",
+        ])
+        .arg(&dir));
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["files"].as_array().unwrap().len(), 4);
+
+    let (code, out, _) = run(mmpipe().args(["completions", "bash"]));
+    assert_eq!(code, 0);
+    assert!(out.contains("_mmpipe()"));
+}

@@ -176,3 +176,39 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
 pub fn is_image(port: &PortSpec) -> bool {
     matches!(port.kind, PortKind::Image(_))
 }
+
+/// `mmpipe plugins --json`.
+pub fn plugins_json(registry: &Registry) -> serde_json::Value {
+    serde_json::json!({
+        "plugins": registry.plugins.iter().map(|p| serde_json::json!({
+            "name": p.name,
+            "version": p.version,
+            "file": p.path.display().to_string(),
+            "abi": format!("{}.{}", p.abi.0, p.abi.1),
+            "plugin_api": p.sdk_version,
+            "operators": p.ops,
+        })).collect::<Vec<_>>(),
+        "refused": registry.errors.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        "notes": registry.notes.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        "searched": registry.searched.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
+    })
+}
+
+/// `mmpipe inspect OP --json`: the schema as the plugin declares it.
+pub fn inspect_json(registry: &Registry, op: &str) -> Result<String, String> {
+    inspect_text(registry, op)?;
+    let providers: Vec<serde_json::Value> = registry
+        .providers(op)
+        .iter()
+        .map(|h| {
+            let p = &registry.plugins[h.plugin];
+            serde_json::json!({
+                "plugin": p.name,
+                "version": p.version,
+                "file": p.path.display().to_string(),
+                "schema": serde_json::from_str::<serde_json::Value>(&h.schema.to_json()).unwrap_or_default(),
+            })
+        })
+        .collect();
+    Ok(format!("{}\n", serde_json::Value::Array(providers)))
+}

@@ -47,6 +47,12 @@ struct Global {
     /// Worker threads (default: one per core).
     #[arg(long, value_name = "N", global = true, value_parser = clap::value_parser!(u16).range(1..))]
     threads: Option<u16>,
+    /// Print errors only.
+    #[arg(long, short = 'q', global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Also print where plugins were searched and what was skipped.
+    #[arg(long, short = 'v', global = true)]
+    verbose: bool,
     /// Largest image, in pixels, an operator may decode or create.
     #[arg(long = "max-pixels", value_name = "N", global = true, default_value_t = mmpipe_host::exec::DEFAULT_MAX_PIXELS)]
     max_pixels: u64,
@@ -70,18 +76,36 @@ enum Command {
         /// Batch mode: take the K-th of N shares of the inputs (1-based), e.g. for array jobs.
         #[arg(long, value_name = "K/N")]
         shard: Option<String>,
+        /// Print the result (files, timings, sweep trials) as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Check a pipeline without running any operator.
     Validate {
         #[command(flatten)]
         pipeline: PipelineArgs,
+        /// Print the problems as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// List the loaded plugins and their operators.
-    Plugins,
+    Plugins {
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Show an operator's ports and parameters.
     Inspect {
         /// Operator name.
         op: String,
+        /// Print the schema as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
     },
     /// Run one operator on files, without writing a pipeline.
     Apply(apply::ApplyArgs),
@@ -179,8 +203,26 @@ impl PipelineArgs {
 
 fn load_registry(global: &Global) -> Registry {
     let registry = Registry::load(&SearchPath::standard(&global.plugin_dirs));
-    for e in &registry.errors {
-        eprintln!("warning: plugin refused: {e}");
+    if !global.quiet {
+        for e in &registry.errors {
+            eprintln!("warning: plugin refused: {e}");
+        }
+    }
+    if global.verbose {
+        for d in &registry.searched {
+            eprintln!("plugins: searched {}", d.display());
+        }
+        for p in &registry.plugins {
+            eprintln!(
+                "plugins: loaded {} {} from {}",
+                p.name,
+                p.version,
+                p.path.display()
+            );
+        }
+        for n in &registry.notes {
+            eprintln!("plugins: {n}");
+        }
     }
     registry
 }
@@ -208,6 +250,7 @@ fn main() -> ExitCode {
             profile,
             output,
             shard,
+            json,
         } => {
             let registry = load_registry(&cli.global);
             let declared = declared_inputs(&pipeline.file);
@@ -274,24 +317,42 @@ fn main() -> ExitCode {
             handle_interrupts(&rt);
             match rt.run(&graph) {
                 Ok(out) => {
-                    if let Some(sweep) = &out.sweep {
-                        print!("{}", sweep.to_text());
-                    }
-                    for f in &out.files {
-                        println!("wrote {}", report::display_path(f));
+                    if *json {
+                        println!("{}", report::run_json(&out));
+                    } else if !cli.global.quiet {
+                        if let Some(sweep) = &out.sweep {
+                            print!("{}", sweep.to_text());
+                        }
+                        for f in &out.files {
+                            println!("wrote {}", report::display_path(f));
+                        }
                     }
                     if *profile {
                         eprint!("{}", report::profile_table(&out, rt.threads()));
                     }
                     ExitCode::SUCCESS
                 }
-                Err(errors) => report::run_failed(&errors),
+                Err(errors) => {
+                    if *json {
+                        let list: Vec<String> = errors.iter().map(ToString::to_string).collect();
+                        println!("{}", serde_json::json!({ "ok": false, "errors": list }));
+                    }
+                    report::run_failed(&errors)
+                }
             }
         }
-        Command::Validate { pipeline } => {
+        Command::Validate { pipeline, json } => {
             let registry = load_registry(&cli.global);
             let checked = load_file(&pipeline.file, &pipeline.options(None), &registry);
             let file = &pipeline.file;
+            if *json {
+                println!("{}", report::problems_json(file, &checked));
+                return if checked.graph.is_some() {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::from(EXIT_INVALID)
+                };
+            }
             eprint!(
                 "{}",
                 mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
@@ -304,14 +365,28 @@ fn main() -> ExitCode {
                 None => report::invalid(&checked.problems),
             }
         }
-        Command::Plugins => {
+        Command::Plugins { json } => {
             let registry = load_registry(&cli.global);
-            print!("{}", inspect::plugins_text(&registry));
+            if *json {
+                println!("{}", inspect::plugins_json(&registry));
+            } else {
+                print!("{}", inspect::plugins_text(&registry));
+            }
             ExitCode::SUCCESS
         }
-        Command::Inspect { op } => {
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            clap_complete::generate(*shell, &mut Cli::command(), "mmpipe", &mut std::io::stdout());
+            ExitCode::SUCCESS
+        }
+        Command::Inspect { op, json } => {
             let registry = load_registry(&cli.global);
-            match inspect::inspect_text(&registry, op) {
+            let result = if *json {
+                inspect::inspect_json(&registry, op)
+            } else {
+                inspect::inspect_text(&registry, op)
+            };
+            match result {
                 Ok(text) => {
                     print!("{text}");
                     ExitCode::SUCCESS

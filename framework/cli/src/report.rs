@@ -91,3 +91,52 @@ pub fn usage_error(message: &str) -> ExitCode {
     eprintln!("error: {message}");
     ExitCode::from(EXIT_INVALID)
 }
+
+/// `mmpipe validate --json`.
+pub fn problems_json(file: &Path, checked: &mmpipe_host::Checked) -> serde_json::Value {
+    let problems: Vec<serde_json::Value> = checked
+        .problems
+        .iter()
+        .map(|p| {
+            serde_json::json!({
+                "code": p.code,
+                "severity": if p.warning { "warning" } else { "error" },
+                "message": p.message,
+                "location": p.labels.first().map(|(s, _)| checked.sources.location(*s)),
+                "help": p.help,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "file": file.display().to_string(),
+        "ok": checked.graph.is_some(),
+        "nodes": checked.graph.as_ref().map(|g| g.nodes.len()),
+        "problems": problems,
+    })
+}
+
+/// `mmpipe run --json`.
+pub fn run_json(out: &RunOutput) -> serde_json::Value {
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    let sweep = out.sweep.as_ref().map(|s| {
+        serde_json::json!({
+            "column": s.column,
+            "metric": s.metric,
+            "best": s.best,
+            "trials": s.trials.iter().map(|t| serde_json::json!({
+                "value": mmpipe_host::schema_json::value_to_json(&t.value),
+                "metric": t.metric,
+                "error": t.error,
+                "wall_ms": ms(t.wall),
+            })).collect::<Vec<_>>(),
+        })
+    });
+    serde_json::json!({
+        "ok": true,
+        "files": out.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        "total_ms": ms(out.total),
+        "peak_image_bytes": out.peak_image_bytes,
+        "timings": out.timings.iter().map(|t| serde_json::json!({"node": t.node, "op": t.op, "wall_ms": ms(t.wall)})).collect::<Vec<_>>(),
+        "sweep": sweep,
+    })
+}

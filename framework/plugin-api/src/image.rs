@@ -518,7 +518,10 @@ mod tests {
             }
         }
         let v = img.as_view();
-        assert_eq!(v.to_image().pixels(), &[0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]);
+        assert_eq!(
+            v.to_image().pixels(),
+            &[0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]
+        );
         assert!(data[3..16].iter().step_by(4).all(|&p| p == 99));
         let mut empty: Vec<u8> = Vec::new();
         assert!(ImageMut::from_slice(&mut empty, 0, 0, 0).bands_mut(3).is_empty());
