@@ -35,3 +35,25 @@ fn issue_2_input_paths_are_relative_to_the_pipeline_file() {
     assert_eq!(code, 0, "{err}");
     assert!(dir.join("sub/out.pgm").is_file());
 }
+
+/// Issue 7: the same output bits with `--threads 1`, `2` and `8`, through
+/// the whole MGT flow (sweep included).
+#[test]
+fn issue_7_mgt_flow_is_bit_identical_across_thread_counts() {
+    let mut outputs = Vec::new();
+    for threads in ["1", "2", "8"] {
+        let dir = temp_dir(&format!("issue-7-threads-{threads}"));
+        let (code, _, err) = run(mmpipe()
+            .args(["--threads", threads, "run", "pipelines/mgt.toml", "--output-dir"])
+            .arg(&dir)
+            .args(["--set", "scene.width=200", "--set", "scene.height=150"]));
+        assert_eq!(code, 0, "{err}");
+        outputs.push(
+            ["segmentation.png", "symbols.png", "mgt-trials.csv"]
+                .map(|f| std::fs::read(dir.join(f)).unwrap())
+                .to_vec(),
+        );
+    }
+    assert_eq!(outputs[0], outputs[1]);
+    assert_eq!(outputs[0], outputs[2]);
+}
