@@ -529,6 +529,7 @@ def main() -> int:
     failed = {p for p in args.failed.split(",") if p}
     env = import_peers(failed)
     model, cores = machine()
+    load_before = os.getloadavg()[0]
     thread_counts = [1] if cores == 1 else [1, cores]
     selected = [o for o in ops() if not args.only or re.search(args.only, o.id)]
 
@@ -595,11 +596,12 @@ def main() -> int:
             results[(o.id, threads)] = row
             log(f"{o.id} T={threads}: " + ", ".join(f"{k} {fmt_ms(v)}" for k, v in row.items()))
 
-    write_report(args, root, selected, results, thread_counts, env, missing_ops, model, cores)
+    load = (load_before, os.getloadavg()[0])
+    write_report(args, root, selected, results, thread_counts, env, missing_ops, model, cores, load)
     return 0
 
 
-def write_report(args, root, selected, results, thread_counts, env, missing_ops, model, cores) -> None:
+def write_report(args, root, selected, results, thread_counts, env, missing_ops, model, cores, load) -> None:
     out = args.out or root / "docs" / "benchmarks.md"
     missing_peers = env["missing"] | ({"imageproc"} if not (args.imageproc and args.imageproc.exists()) else set())
     lines = [
@@ -620,7 +622,8 @@ def write_report(args, root, selected, results, thread_counts, env, missing_ops,
         "of the output included, as it is for the peers.",
         "- In parentheses: mmpipe / peer (below 1 means mmpipe is faster). The target column says which "
         "ratio must hold; \"vs target\" is that ratio.",
-        "- Timings on a shared 2-core machine are noisy (other builds may run at the same time): compare "
+        "- Timings on a shared machine are noisy (other builds may run at the same time; load average "
+        f"{load[0]:.1f} when this run started and {load[1]:.1f} when it ended, on {cores} cores): compare "
         "rows of one run, not runs of different days.",
         "",
     ]

@@ -202,11 +202,16 @@ fn oracle_cases() {
     let cases = doc["cases"].as_array().expect("cases.json has a `cases` list");
     let mut ran = 0;
     let mut failures = Vec::new();
-    let mut worst = 0.0f64;
+    // Largest difference by output format.
+    let mut worst = std::collections::BTreeMap::<String, f64>::new();
     for case in cases.iter().filter(|c| c["op"].as_str() == Some("gaussian")) {
         ran += 1;
+        let format = case["params"]["output"].as_str().unwrap_or("same").to_string();
         match run_case(&dir, case) {
-            Ok(d) => worst = worst.max(d),
+            Ok(d) => {
+                let w = worst.entry(format).or_insert(0.0);
+                *w = w.max(d);
+            }
             Err(e) => failures.push(format!("{}: {e}", case["id"].as_str().unwrap_or("<no id>"))),
         }
     }
@@ -217,5 +222,5 @@ fn oracle_cases() {
         failures.len(),
         failures.join("\n")
     );
-    eprintln!("{ran} gaussian oracle cases passed (largest difference {worst})");
+    eprintln!("{ran} gaussian oracle cases passed (largest difference by output format: {worst:?})");
 }

@@ -1,17 +1,38 @@
-//! Separable linear filtering kernels: the sampled Gaussian and a 1-D
-//! correlation with border extension, as a row pass then a column pass.
+//! Separable linear filtering: the sampled Gaussian and a 1-D correlation
+//! with border extension, applied along columns and then along rows.
 //!
-//! Kept apart from the operator glue in `lib.rs` so that a later
-//! performance pass can replace them; the tests compare them with a direct
-//! brute-force sum.
+//! Why this shape: a 4096 × 4096 image does not fit in cache, so the
+//! kernel makes one pass over the input and one over the output and keeps
+//! everything else in L1/L2; there is no intermediate image. The image is
+//! cut into bands of rows spread over the host's pool (band boundaries
+//! depend only on the image, so results never depend on the thread count).
+//! Within a band, each output row's vertical pass sums its `2r + 1` source
+//! rows into an `f32` line, blocks of 64 columns held in registers over all
+//! taps; the line is extended by the border in place, and the horizontal
+//! pass slides the kernel along it, again 64 outputs at a time in registers.
+//! Two forms of the vertical pass, chosen per input type by measurement
+//! ([`Sample::TILED`]): row by row with symmetric taps added first,
+//! `w_k · (above + below)` (half the multiplications; best for 8- and 16-bit
+//! input, whose rows are cheap to reload), or by tiles of 4 output rows
+//! that load each source row once for all four (best for `f32` input, where
+//! reloading `2r + 1` rows of 16 KiB per output row is bound by L2
+//! bandwidth). No allocation per row: the line buffers live in a per-thread
+//! scratch reused from band to band. The inner loops are compiled for
+//! AVX2+FMA as well and chosen at run time ([`crate::isa`]).
 //!
 //! Arithmetic: the weights are computed and normalized in `f64`, then cast
-//! to `f32`; both passes accumulate in `f32` into an `f32` intermediate
-//! image, in a fixed order per pixel, so results never depend on the thread
-//! count. This keeps `f32` output within about 1e-5 of scipy.ndimage on
-//! 8-bit data, far inside SPEC.md's 5e-4.
+//! to `f32`; both passes accumulate in `f32` in a fixed order per pixel, so
+//! results never depend on the thread count. This keeps `f32` output within
+//! about 1e-5 of scipy.ndimage on 8-bit data, far inside SPEC.md's 5e-4, and
+//! integer outputs are the rounded `f32` result. (A 16-bit fixed-point path
+//! for 8-bit images was considered and left out: quantized weights and
+//! truncated products would add up to a few tenths of a grey level of error
+//! to buy conversion work that the row-by-row form already keeps small.)
 
-use mmpipe_plugin_api::{Image, ImageMut, ImageView, OpError, Pixel, RunContext};
+use crate::bands::{BandDriver, BandRows};
+use crate::isa::{madd, multiversion, Isa};
+use mmpipe_plugin_api::{ImageMut, ImageView, OpError, Pixel};
+use std::cell::RefCell;
 
 /// A pixel type the filters read and write.
 pub trait Sample: Pixel {
@@ -20,32 +41,59 @@ pub trait Sample: Pixel {
     /// An `f32` result in this type: integers round to nearest (half away
     /// from zero) and saturate (NaN gives 0); `f32` is kept as is.
     fn from_f32(v: f32) -> Self;
+    /// Whether the vertical pass works on tiles of rows (each source row
+    /// loaded once for [`TILE`] output rows, all `2r + 1` taps multiplied)
+    /// or row by row (symmetric taps added first, `r + 1` multiplications).
+    /// Measured: tiles win for `f32`, whose rows are 4 bytes a pixel and
+    /// need no conversion; 8- and 16-bit rows are cheap to reload from cache
+    /// and the tile's extra multiplications cost more than it saves, so row
+    /// by row wins there.
+    const TILED: bool;
+}
+
+/// The integer value of `v`, an integer-valued float in `0..2^23`: adding
+/// 2^23 puts the integer in the low mantissa bits exactly. Pure bit
+/// arithmetic, so it vectorizes where `v as u32` does not.
+#[inline(always)]
+fn exact_small_int(v: f32) -> u32 {
+    debug_assert!((0.0..8_388_608.0).contains(&v) && v == v.trunc());
+    (v + 8_388_608.0).to_bits() - 0x4B00_0000
 }
 
 impl Sample for u8 {
+    const TILED: bool = false;
     #[inline(always)]
     fn to_f32(self) -> f32 {
         f32::from(self)
     }
     #[inline(always)]
     fn from_f32(v: f32) -> Self {
-        // `as` saturates and maps NaN to 0.
-        v.round() as u8
+        // The same as `v.round() as u8` (saturating, NaN to 0: `max`
+        // ignores NaN), written so that it vectorizes: LLVM converts a
+        // saturating float-to-int `as` one lane at a time.
+        #[allow(clippy::manual_clamp)] // `clamp` would keep NaN; `max` maps it to 0.
+        let v = v.round().max(0.0).min(255.0);
+        exact_small_int(v) as u8
     }
 }
 
 impl Sample for u16 {
+    const TILED: bool = false;
     #[inline(always)]
     fn to_f32(self) -> f32 {
         f32::from(self)
     }
     #[inline(always)]
     fn from_f32(v: f32) -> Self {
-        v.round() as u16
+        // As for u8: `v.round() as u16`, in a form that vectorizes.
+        #[allow(clippy::manual_clamp)] // As for u8: NaN must become 0.
+        let v = v.round().max(0.0).min(65535.0);
+        exact_small_int(v) as u16
     }
 }
 
 impl Sample for f32 {
+    const TILED: bool = true;
     #[inline(always)]
     fn to_f32(self) -> f32 {
         self
@@ -114,6 +162,7 @@ impl Border {
 
     /// The value outside the image for a constant border (0 otherwise,
     /// never used).
+    #[inline]
     fn fill(self) -> f32 {
         match self {
             Border::Constant(c) => c,
@@ -138,51 +187,63 @@ pub fn gaussian_weights(sigma: f64, truncate: f64) -> Vec<f32> {
     phi.iter().map(|&p| (p / sum) as f32).collect()
 }
 
-/// How output rows are produced: in parallel on the host's pool, or in a
-/// plain loop (tests, benchmarks).
-pub trait RowDriver {
-    /// Calls `f(y, row)` once for every row of `img`.
-    fn for_each_row<T, F>(&self, img: &mut ImageMut<'_, T>, f: F) -> Result<(), OpError>
-    where
-        T: Pixel,
-        F: Fn(usize, &mut [T]) + Sync;
-}
-
-impl RowDriver for RunContext<'_> {
-    fn for_each_row<T, F>(&self, img: &mut ImageMut<'_, T>, f: F) -> Result<(), OpError>
-    where
-        T: Pixel,
-        F: Fn(usize, &mut [T]) + Sync,
-    {
-        img.par_rows(self, f)
-    }
-}
-
-/// Runs every row in order on the calling thread.
+/// Runs every band in order on the calling thread (tests, benchmarks);
+/// the host's [`RunContext`](mmpipe_plugin_api::RunContext) spreads them
+/// over its pool instead.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Sequential;
 
-impl RowDriver for Sequential {
-    fn for_each_row<T, F>(&self, img: &mut ImageMut<'_, T>, f: F) -> Result<(), OpError>
-    where
-        T: Pixel,
-        F: Fn(usize, &mut [T]) + Sync,
-    {
-        for y in 0..img.height() {
-            f(y, img.row_mut(y));
-        }
-        Ok(())
-    }
-}
-
-/// Separable correlation of `src` with `weights` (odd length, centred) along
-/// rows and then along columns, into `dst` (same size, any sample type).
+/// Separable correlation of `src` with `weights` (odd length, centred,
+/// symmetric) along columns and then along rows, into `dst` (same size, any
+/// sample type).
 ///
 /// Each pass extends its line by `border` independently, as
-/// scipy.ndimage's `correlate1d` does; with a constant border the column
+/// scipy.ndimage's `correlate1d` does; with a constant border the second
 /// pass therefore sees the constant outside the image, not a filtered
-/// constant.
-pub fn separable<S: Sample, T: Sample, D: RowDriver>(
+/// constant. (The order of the passes does not change the result beyond
+/// `f32` rounding: both compute `Σ w_i w_j · X(x + i, y + j)` with the
+/// separable border map.)
+pub fn separable<S: Sample, T: Sample, D: BandDriver>(
+    driver: &D,
+    src: ImageView<'_, S>,
+    weights: &[f32],
+    border: Border,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    separable_with(Isa::detect(), driver, src, weights, border, dst)
+}
+
+/// Output rows per band: a multiple of [`TILE`], small enough to spread
+/// well over the pool, large enough that a band's start-up is negligible.
+const BAND_ROWS: usize = 16;
+
+/// Output rows whose vertical pass is computed together: each source row
+/// is loaded (and converted to `f32`) once for all of them, instead of
+/// once per output row.
+const TILE: usize = 4;
+
+/// Columns per block of the tiled vertical pass: `TILE` rows × two AVX2
+/// registers of accumulators.
+const TILE_BLOCK: usize = 16;
+
+/// The per-thread scratch of [`separable_with`], reused from band to band:
+/// one border-extended line per row of a tile and the source rows of the
+/// taps.
+#[derive(Default)]
+struct Scratch {
+    lines: Vec<f32>,
+    rows: Vec<usize>,
+    taps: Vec<(usize, usize)>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// [`separable`] with the instruction set chosen by the caller (tests run
+/// every available one).
+pub fn separable_with<S: Sample, T: Sample, D: BandDriver>(
+    isa: Isa,
     driver: &D,
     src: ImageView<'_, S>,
     weights: &[f32],
@@ -190,6 +251,11 @@ pub fn separable<S: Sample, T: Sample, D: RowDriver>(
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
     assert!(weights.len() % 2 == 1, "kernel length must be odd");
+    let r = weights.len() / 2;
+    assert!(
+        (0..r).all(|k| weights[k] == weights[2 * r - k]),
+        "kernel must be symmetric"
+    );
     assert_eq!(
         (src.width(), src.height()),
         (dst.width(), dst.height()),
@@ -199,53 +265,333 @@ pub fn separable<S: Sample, T: Sample, D: RowDriver>(
     if w == 0 || h == 0 {
         return Ok(());
     }
-    let r = (weights.len() / 2) as isize;
-
-    // Row pass into an f32 intermediate.
-    let mut tmp = Image::<f32>::new(w, h);
-    driver.for_each_row(&mut tmp.view_mut(), |y, out| {
-        let line = src.row(y);
-        // padded[j] stands for line index j - r.
-        let padded: Vec<f32> = (0..w + 2 * r as usize)
-            .map(|j| match border.index(j as isize - r, w) {
-                Some(i) => line[i].to_f32(),
-                None => border.fill(),
+    // half[k] is the weight of offsets ±k; tile[j][i] the weight of source
+    // row y0 − r + j for output row y0 + i (0 outside its window).
+    let half = &weights[r..];
+    let tile: Vec<[f32; TILE]> = (0..2 * r + TILE)
+        .map(|j| {
+            std::array::from_fn(|i| {
+                let d = (j as isize - r as isize - i as isize).unsigned_abs();
+                if d <= r {
+                    half[d]
+                } else {
+                    0.0
+                }
             })
-            .collect();
-        out.fill(0.0);
-        for (k, &wk) in weights.iter().enumerate() {
-            for (o, &v) in out.iter_mut().zip(&padded[k..k + w]) {
-                *o += wk * v;
+        })
+        .collect();
+    let line_len = w + 2 * r;
+    driver.for_each_band(dst, BAND_ROWS, |range, out| {
+        SCRATCH.with(|cell| {
+            let sc = &mut *cell.borrow_mut();
+            sc.lines.resize(TILE * line_len, 0.0);
+            sc.rows.resize(2 * r + TILE, 0);
+            sc.taps.resize(r, (0, 0));
+            let mut y = range.start;
+            while y < range.end {
+                // Tiles need 2r + 1 >= TILE taps and every source row inside
+                // the image or mapped into it.
+                let tiled = S::TILED
+                    && r >= 2
+                    && y + TILE <= range.end
+                    && (!matches!(border, Border::Constant(_)) || (y >= r && y + TILE - 1 + r < h));
+                if tiled {
+                    for (j, row) in sc.rows.iter_mut().enumerate() {
+                        *row = border
+                            .index((y + j) as isize - r as isize, h)
+                            .expect("a border that maps into the image");
+                    }
+                    filter_tile(isa, src, y, half, &tile, border, &sc.rows, &mut sc.lines, out);
+                    y += TILE;
+                } else {
+                    let line = &mut sc.lines[..line_len];
+                    filter_row(isa, src, y, half, border, line, &mut sc.taps, out.row(y));
+                    y += 1;
+                }
+            }
+        });
+    })
+}
+
+/// Outputs per register block: eight AVX2 registers of `f32`.
+const BLOCK: usize = 64;
+
+/// Vertical pass, register-blocked: `acc[x] = w0·X(y) + Σ_k w_k·(X(y − k) +
+/// X(y + k))` for blocks of [`BLOCK`] columns held in registers over all
+/// taps (the input rows come from L1/L2: consecutive output rows share
+/// them). `taps[k - 1]` holds the rows standing for `y − k` and `y + k`.
+#[inline(always)]
+fn vertical_blocked<S: Sample, const FMA: bool>(
+    src: ImageView<'_, S>,
+    y: usize,
+    half: &[f32],
+    taps: &[(usize, usize)],
+    acc: &mut [f32],
+) {
+    debug_assert_eq!(taps.len() + 1, half.len());
+    let centre = src.row(y);
+    let w0 = half[0];
+    let done = acc.len() - acc.len() % BLOCK;
+    let mut blocks = acc.chunks_exact_mut(BLOCK);
+    for (b, a) in (&mut blocks).enumerate() {
+        let x0 = b * BLOCK;
+        let c: &[S; BLOCK] = centre[x0..x0 + BLOCK].try_into().expect("block");
+        let mut s = [0.0f32; BLOCK];
+        for l in 0..BLOCK {
+            s[l] = w0 * c[l].to_f32();
+        }
+        for (&wk, &(up, down)) in half[1..].iter().zip(taps) {
+            let p: &[S; BLOCK] = src.row(up)[x0..x0 + BLOCK].try_into().expect("block");
+            let q: &[S; BLOCK] = src.row(down)[x0..x0 + BLOCK].try_into().expect("block");
+            for l in 0..BLOCK {
+                s[l] = madd::<FMA>(wk, p[l].to_f32() + q[l].to_f32(), s[l]);
             }
         }
-    })?;
+        a.copy_from_slice(&s);
+    }
+    for (x, a) in (done..).zip(blocks.into_remainder()) {
+        let mut s = w0 * centre[x].to_f32();
+        for (&wk, &(up, down)) in half[1..].iter().zip(taps) {
+            s = madd::<FMA>(wk, src.row(up)[x].to_f32() + src.row(down)[x].to_f32(), s);
+        }
+        *a = s;
+    }
+}
 
-    // Column pass: whole rows at a time.
-    let tmp = tmp.view();
-    driver.for_each_row(dst, |y, out| {
-        let mut acc = vec![0.0f32; w];
-        for (k, &wk) in weights.iter().enumerate() {
-            match border.index(y as isize + k as isize - r, h) {
-                Some(sy) => {
-                    for (a, &v) in acc.iter_mut().zip(tmp.row(sy)) {
-                        *a += wk * v;
+/// Vertical pass, one sweep over the line per tap (or pair of taps): the
+/// general form, for rows whose window leaves the image under a constant
+/// border. Same order of additions as [`vertical_blocked`].
+#[inline(always)]
+fn vertical_sweeps<S: Sample, const FMA: bool>(
+    src: ImageView<'_, S>,
+    y: usize,
+    half: &[f32],
+    border: Border,
+    acc: &mut [f32],
+) {
+    let h = src.height();
+    let fill = border.fill();
+    for (a, &v) in acc.iter_mut().zip(src.row(y)) {
+        *a = half[0] * v.to_f32();
+    }
+    let yi = y as isize;
+    let rows = |k: usize| {
+        let k = k as isize;
+        (
+            border.index(yi - k, h).map(|i| src.row(i)),
+            border.index(yi + k, h).map(|i| src.row(i)),
+        )
+    };
+    for (k, &wk) in half.iter().enumerate().skip(1) {
+        match rows(k) {
+            (Some(p), Some(q)) => {
+                for ((a, &p), &q) in acc.iter_mut().zip(p).zip(q) {
+                    *a = madd::<FMA>(wk, p.to_f32() + q.to_f32(), *a);
+                }
+            }
+            (Some(p), None) | (None, Some(p)) => {
+                for (a, &p) in acc.iter_mut().zip(p) {
+                    *a = madd::<FMA>(wk, p.to_f32() + fill, *a);
+                }
+            }
+            (None, None) => {
+                let c = fill + fill;
+                for a in acc.iter_mut() {
+                    *a = madd::<FMA>(wk, c, *a);
+                }
+            }
+        }
+    }
+}
+
+/// Horizontal pass over a border-extended line (`line[j]` stands for
+/// column `j − r`), [`BLOCK`] outputs at a time in registers.
+#[inline(always)]
+fn horizontal<T: Sample, const FMA: bool>(line: &[f32], half: &[f32], out: &mut [T]) {
+    let r = half.len() - 1;
+    let w = out.len();
+    let w0 = half[0];
+    let mut blocks = out.chunks_exact_mut(BLOCK);
+    for (b, o) in (&mut blocks).enumerate() {
+        let x0 = b * BLOCK;
+        // The block's inputs: line[x0 .. x0 + BLOCK + 2r], so each tap's
+        // slices are bounds-checked once.
+        let window = &line[x0..x0 + BLOCK + 2 * r];
+        let c: &[f32; BLOCK] = window[r..r + BLOCK].try_into().expect("block");
+        let mut s = [0.0f32; BLOCK];
+        for l in 0..BLOCK {
+            s[l] = w0 * c[l];
+        }
+        for (k, &wk) in half.iter().enumerate().skip(1) {
+            let p: &[f32; BLOCK] = window[r - k..r - k + BLOCK].try_into().expect("block");
+            let q: &[f32; BLOCK] = window[r + k..r + k + BLOCK].try_into().expect("block");
+            for l in 0..BLOCK {
+                s[l] = madd::<FMA>(wk, p[l] + q[l], s[l]);
+            }
+        }
+        for (o, &v) in o.iter_mut().zip(&s) {
+            *o = T::from_f32(v);
+        }
+    }
+    let done = w - w % BLOCK;
+    for (x, o) in (done..w).zip(blocks.into_remainder()) {
+        let mut s = w0 * line[x + r];
+        for (k, &wk) in half.iter().enumerate().skip(1) {
+            s = madd::<FMA>(wk, line[x + r - k] + line[x + r + k], s);
+        }
+        *o = T::from_f32(s);
+    }
+}
+
+/// Vertical pass for the `TILE` output rows `y0..y0 + TILE` into
+/// `lines[i][r..r + w]`: `rows[j]` is the source row standing for
+/// `y0 − r + j`, `tile[j][i]` its weight for output row `y0 + i`. Source
+/// rows outside an output row's window are skipped, not multiplied by 0,
+/// so a NaN or infinity there cannot leak in.
+#[inline(always)]
+fn vertical_tile<S: Sample, const FMA: bool>(
+    src: ImageView<'_, S>,
+    r: usize,
+    tile: &[[f32; TILE]],
+    rows: &[usize],
+    lines: &mut [f32],
+) {
+    let w = src.width();
+    let line_len = w + 2 * r;
+    debug_assert!(r >= 2 && rows.len() == 2 * r + TILE && tile.len() == rows.len());
+    let load = |j: usize, x0: usize| -> [f32; TILE_BLOCK] {
+        let p: &[S; TILE_BLOCK] = src.row(rows[j])[x0..x0 + TILE_BLOCK].try_into().expect("block");
+        std::array::from_fn(|l| p[l].to_f32())
+    };
+    let blocks = w / TILE_BLOCK;
+    for b in 0..blocks {
+        let x0 = b * TILE_BLOCK;
+        let mut s = [[0.0f32; TILE_BLOCK]; TILE];
+        // Ramp in: source row j reaches output rows 0..=j.
+        for (j, wt) in tile.iter().enumerate().take(TILE - 1) {
+            let v = load(j, x0);
+            for (i, (s, &wt)) in s.iter_mut().zip(wt).enumerate() {
+                if i <= j {
+                    for l in 0..TILE_BLOCK {
+                        s[l] = madd::<FMA>(wt, v[l], s[l]);
                     }
                 }
-                None => {
-                    let c = wk * border.fill();
-                    acc.iter_mut().for_each(|a| *a += c);
+            }
+        }
+        // Every output row of the tile.
+        for (j, wt) in tile.iter().enumerate().take(2 * r + 1).skip(TILE - 1) {
+            let v = load(j, x0);
+            for (s, &wt) in s.iter_mut().zip(wt) {
+                for l in 0..TILE_BLOCK {
+                    s[l] = madd::<FMA>(wt, v[l], s[l]);
                 }
             }
         }
-        for (o, &a) in out.iter_mut().zip(&acc) {
-            *o = T::from_f32(a);
+        // Ramp out: source row 2r + jj reaches output rows jj..TILE.
+        for jj in 1..TILE {
+            let v = load(2 * r + jj, x0);
+            for (i, s) in s.iter_mut().enumerate() {
+                if i >= jj {
+                    let wt = tile[2 * r + jj][i];
+                    for l in 0..TILE_BLOCK {
+                        s[l] = madd::<FMA>(wt, v[l], s[l]);
+                    }
+                }
+            }
         }
-    })
+        for (i, s) in s.iter().enumerate() {
+            let start = i * line_len + r + x0;
+            lines[start..start + TILE_BLOCK].copy_from_slice(s);
+        }
+    }
+    // The last columns, one at a time, in the same order.
+    for x in blocks * TILE_BLOCK..w {
+        for i in 0..TILE {
+            let mut s = 0.0f32;
+            for j in i..=i + 2 * r {
+                s = madd::<FMA>(tile[j][i], src.row(rows[j])[x].to_f32(), s);
+            }
+            lines[i * line_len + r + x] = s;
+        }
+    }
+}
+
+/// Extends `line` (`w + 2r` values, the row in `line[r..r + w]`) by the
+/// border in place: `line[j]` stands for index `j − r`.
+#[inline(always)]
+fn extend_line(line: &mut [f32], r: usize, border: Border) {
+    let w = line.len() - 2 * r;
+    let fill = border.fill();
+    for j in (0..r).chain(r + w..w + 2 * r) {
+        line[j] = match border.index(j as isize - r as isize, w) {
+            Some(i) => line[r + i],
+            None => fill,
+        };
+    }
+}
+
+multiversion! {
+    /// `TILE` output rows from `y0`: the tiled vertical pass into `lines`,
+    /// then, row by row, the border extension and the horizontal pass into
+    /// the band's output rows.
+    fn filter_tile<S: Sample, T: Sample; const FMA: bool>(
+        src: ImageView<'_, S>,
+        y0: usize,
+        half: &[f32],
+        tile: &[[f32; TILE]],
+        border: Border,
+        rows: &[usize],
+        lines: &mut [f32],
+        out: &mut BandRows<'_, T>,
+    ) {
+        let r = half.len() - 1;
+        let line_len = src.width() + 2 * r;
+        vertical_tile::<S, FMA>(src, r, tile, rows, lines);
+        for (i, line) in lines.chunks_exact_mut(line_len).take(TILE).enumerate() {
+            extend_line(line, r, border);
+            horizontal::<T, FMA>(line, half, out.row(y0 + i));
+        }
+    }
+}
+
+multiversion! {
+    /// One output row: the vertical pass into `line[r..r + w]`, the border
+    /// extension of `line`, and the horizontal pass into `out`. `half[k]` is
+    /// the weight of offsets ±k; `line` holds `w + 2r` values.
+    fn filter_row<S: Sample, T: Sample; const FMA: bool>(
+        src: ImageView<'_, S>,
+        y: usize,
+        half: &[f32],
+        border: Border,
+        line: &mut [f32],
+        taps: &mut [(usize, usize)],
+        out: &mut [T],
+    ) {
+        let (w, h) = (src.width(), src.height());
+        let r = half.len() - 1;
+        debug_assert_eq!(line.len(), w + 2 * r);
+        debug_assert_eq!(taps.len(), r);
+        let acc = &mut line[r..r + w];
+        let maps_inside = !matches!(border, Border::Constant(_)) || (y >= r && y + r < h);
+        if maps_inside {
+            let yi = y as isize;
+            for (k, t) in (1..).zip(taps.iter_mut()) {
+                let at = |i: isize| border.index(i, h).expect("a border that maps into the image");
+                *t = (at(yi - k), at(yi + k));
+            }
+            vertical_blocked::<S, FMA>(src, y, half, taps, acc);
+        } else {
+            vertical_sweeps::<S, FMA>(src, y, half, border, acc);
+        }
+        extend_line(line, r, border);
+        horizontal::<T, FMA>(line, half, out);
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mmpipe_plugin_api::Image;
     use proptest::prelude::*;
 
     /// Border extension written as literal repeated reflection.
@@ -308,13 +654,113 @@ mod tests {
             .collect()
     }
 
-    fn filter<S: Sample, T: Sample>(src: &Image<S>, weights: &[f32], border: Border) -> Image<T> {
+    fn filter_with<S: Sample, T: Sample>(
+        isa: Isa,
+        src: &Image<S>,
+        weights: &[f32],
+        border: Border,
+    ) -> Image<T> {
         let (w, h) = (src.width(), src.height());
         let stride = w + 5;
         let mut buf = vec![T::default(); stride * h];
         let mut dst = ImageMut::from_slice(&mut buf, w, h, stride);
-        separable(&Sequential, src.view(), weights, border, &mut dst).unwrap();
+        separable_with(isa, &Sequential, src.view(), weights, border, &mut dst).unwrap();
         dst.as_view().to_image()
+    }
+
+    fn filter<S: Sample, T: Sample>(src: &Image<S>, weights: &[f32], border: Border) -> Image<T> {
+        filter_with(Isa::detect(), src, weights, border)
+    }
+
+    /// A deterministic pseudo-random grey level (SplitMix64 of `i`).
+    fn noise(i: usize) -> f32 {
+        let mut z = (i as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) % 256) as f32
+    }
+
+    #[test]
+    fn every_build_matches_brute_force_on_wide_images() {
+        // Wider than the register blocks (64 and 16 columns) with ragged
+        // ends, taller than a band, so every path runs: tiles, single rows
+        // at band ends and at constant-border edges, block remainders.
+        let img = Image::from_fn(150, 45, |x, y| noise(y * 150 + x));
+        let img8 = Image::from_vec(150, 45, img.pixels().iter().map(|&v| v as u8).collect());
+        for isa in Isa::available() {
+            for sigma in [0.4, 0.7, 1.0, 2.5, 6.0] {
+                let weights = gaussian_weights(sigma, 3.0);
+                for border in [
+                    Border::Reflect101,
+                    Border::Reflect,
+                    Border::Replicate,
+                    Border::Constant(77.0),
+                ] {
+                    let expect = reference(&img, &weights, border);
+                    let out: Image<f32> = filter_with(isa, &img, &weights, border);
+                    for (i, (&a, &e)) in out.pixels().iter().zip(&expect).enumerate() {
+                        assert!(
+                            (f64::from(a) - e).abs() <= 1e-3,
+                            "{isa:?} σ={sigma} {border:?} #{i}: {a} vs {e}"
+                        );
+                    }
+                    let out: Image<u8> = filter_with(isa, &img8, &weights, border);
+                    for (i, (&a, &e)) in out.pixels().iter().zip(&expect).enumerate() {
+                        let d = (f64::from(a) - e.round()).abs();
+                        assert!(d <= 1.0, "{isa:?} σ={sigma} {border:?} #{i}: {a} vs {e}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_values_stay_inside_their_support() {
+        // A NaN and an infinity each spoil exactly the outputs whose kernel
+        // window covers them: tiles skip source rows outside a row's window
+        // rather than multiplying them by 0.
+        let (w, h) = (70, 40);
+        let mut img = Image::from_fn(w, h, |x, y| noise(y * w + x));
+        img.pixels_mut()[20 * w + 30] = f32::NAN;
+        img.pixels_mut()[9 * w + 65] = f32::INFINITY;
+        let weights = gaussian_weights(1.0, 3.0);
+        let r = 3;
+        for isa in Isa::available() {
+            let out: Image<f32> = filter_with(isa, &img, &weights, Border::Reflect101);
+            for y in 0..h {
+                for x in 0..w {
+                    let near = |cx: usize, cy: usize| x.abs_diff(cx) <= r && y.abs_diff(cy) <= r;
+                    let v = out.get(x, y);
+                    if near(30, 20) {
+                        assert!(v.is_nan(), "{isa:?} ({x}, {y}) = {v}");
+                    } else if !(near(65, 9) || x + r >= w && y.abs_diff(9) <= r) {
+                        assert!(v.is_finite(), "{isa:?} ({x}, {y}) = {v}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn integer_conversion_matches_as() {
+        let mut v = -3.0f32;
+        while v < 70000.0 {
+            assert_eq!(u8::from_f32(v), v.round() as u8, "{v}");
+            assert_eq!(u16::from_f32(v), v.round() as u16, "{v}");
+            v += if v < 300.0 { 0.25 } else { 97.5 };
+        }
+        for v in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            254.5,
+            255.49,
+            65534.5,
+            1e30,
+        ] {
+            assert_eq!(u8::from_f32(v), v.round() as u8, "{v}");
+            assert_eq!(u16::from_f32(v), v.round() as u16, "{v}");
+        }
     }
 
     #[test]
@@ -419,10 +865,12 @@ mod tests {
         #[test]
         fn f32_matches_brute_force(img in arb_image(), sigma in 0.1f64..8.0, truncate in 0.5f64..4.0, border in arb_border()) {
             let weights = gaussian_weights(sigma, truncate);
-            let out: Image<f32> = filter(&img, &weights, border);
             let expect = reference(&img, &weights, border);
-            for (i, (&a, &e)) in out.pixels().iter().zip(&expect).enumerate() {
-                prop_assert!((f64::from(a) - e).abs() <= 1e-3, "pixel {}: {} vs {}", i, a, e);
+            for isa in Isa::available() {
+                let out: Image<f32> = filter_with(isa, &img, &weights, border);
+                for (i, (&a, &e)) in out.pixels().iter().zip(&expect).enumerate() {
+                    prop_assert!((f64::from(a) - e).abs() <= 1e-3, "{:?} pixel {}: {} vs {}", isa, i, a, e);
+                }
             }
         }
 
@@ -435,6 +883,10 @@ mod tests {
             let expect = reference(&as_f32, &weights, border);
             for (&a, &e) in out.pixels().iter().zip(&expect) {
                 prop_assert!((f64::from(a) - e.round().clamp(0.0, 255.0)).abs() <= 1.0, "{} vs {}", a, e);
+            }
+            let base: Image<u8> = filter_with(Isa::Baseline, &img8, &weights, border);
+            for (&a, &e) in base.pixels().iter().zip(&expect) {
+                prop_assert!((f64::from(a) - e.round().clamp(0.0, 255.0)).abs() <= 1.0, "baseline {} vs {}", a, e);
             }
         }
     }

@@ -2,16 +2,25 @@
 //!
 //! The linear-filter plugin: `gaussian`, the smoothing step that opens both
 //! of the paper's flows (Table 3 step 1, Table 4 step 1) before the
-//! morphological gradient and Laplacian.
+//! morphological gradient and Laplacian, and `variance`, the local variance
+//! of the improved land map (Table 3 step 2b).
 //!
 //! Semantics follow SPEC.md so that results can be checked against
 //! scipy.ndimage and OpenCV: a sampled Gaussian normalized to sum 1, radius
-//! `floor(truncate·σ + 0.5)`, applied separably (rows, then columns) with
-//! `reflect101` borders by default. This file is the operator glue; the
-//! kernels live in [`kernels`] so that a performance pass can replace them.
-#![forbid(unsafe_code)]
+//! `floor(truncate·σ + 0.5)`, applied separably with `reflect101` borders by
+//! default. This file is the operator glue; the kernels live in [`kernels`]
+//! and [`variance`], and both are measured against OpenCV
+//! (`framework/bench/run-peers.sh`), which is why their inner loops are
+//! compiled for AVX2 as well ([`isa`], the crate's only `unsafe`, with the
+//! row-band splitting in [`bands`]).
+#![deny(unsafe_code)]
 
+#[allow(unsafe_code)]
+pub mod bands;
+#[allow(unsafe_code)]
+pub mod isa;
 pub mod kernels;
+pub mod variance;
 
 #[cfg(test)]
 mod fixtures;
@@ -20,11 +29,14 @@ use kernels::{Border, Sample};
 use mmpipe_plugin_api::{
     AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext,
 };
+use variance::VarSample;
 
 /// Largest `sigma` accepted (pixels).
 pub const MAX_SIGMA: f64 = 1000.0;
 /// Largest `truncate` accepted (in units of sigma).
 pub const MAX_TRUNCATE: f64 = 100.0;
+/// Largest `variance` window side accepted (pixels).
+pub const MAX_VARIANCE_SIZE: i64 = 65535;
 
 /// `gaussian`: separable Gaussian smoothing.
 #[derive(Debug, Clone, Copy, Default)]
@@ -36,10 +48,12 @@ impl Operator for Gaussian {
             .description(
                 "Correlates the image with the sampled Gaussian g(x) = exp(-x^2 / (2 sigma^2)), \
                  x = -r..r, normalized to sum 1, with radius r = floor(truncate * sigma + 0.5); \
-                 first along rows, then along columns, each pass extending its line by `border`. \
+                 along columns and along rows, each pass extending its line by `border`. \
                  Weights are computed in f64 and the sums in f32, so grayf32 output agrees with \
                  scipy.ndimage.gaussian_filter (mode 'mirror' for reflect101, same truncate) \
                  within 5e-4 and integer output, rounded to nearest and saturated, within 1. \
+                 One pass over the input and one over the output (no intermediate image); \
+                 results do not depend on the thread count. \
                  Kernels wider than the image are fine: mirroring repeats as often as needed.",
             )
             .input(
@@ -164,10 +178,71 @@ fn smooth_into<S: Sample, T: Sample>(
     kernels::separable(ctx, src, weights, border, &mut out)
 }
 
+/// `variance`: local variance over an `n × n` window, clipped at the border.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Variance;
+
+impl Operator for Variance {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            "variance",
+            "Local variance over a size x size window (Table 3 step 2b)",
+        )
+        .description(
+            "Population variance E[x^2] - E[x]^2 of the pixels of the size x size window centred \
+                 on each pixel. The window is clipped at the image border: only pixels inside the \
+                 image count (the rule erode and dilate use), so a corner pixel of a 3x3 window is \
+                 the variance of 4 pixels. Running sums make the cost independent of size. gray8 \
+                 with size <= 257 is exact (integer sums, one rounding to f32); other inputs use f64 \
+                 sums of deviations from a local reference value, so data far from zero does not \
+                 cancel; tiny negative results are clamped to 0. A window holding NaN or infinity \
+                 gives NaN. Results do not depend on the thread count.",
+        )
+        .input(
+            PortSpec::image("image", &PixelFormat::ALL)
+                .doc("Image whose local spread is measured (gray8, gray16 or grayf32)"),
+        )
+        .output(
+            PortSpec::image("image", &[PixelFormat::GrayF32])
+                .doc("Local variance, same size, grayf32, in squared grey levels"),
+        )
+        .param(
+            ParamSpec::int("size", Some(1), Some(MAX_VARIANCE_SIZE))
+                .default(3)
+                .unit("px")
+                .doc("Window side n (odd): the window is n x n, centred on the pixel"),
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let size = ctx.i64("size")?;
+        if !(1..=MAX_VARIANCE_SIZE).contains(&size) || size % 2 == 0 {
+            return Err(OpError::invalid_param(format!(
+                "parameter `size` must be an odd integer with 1 <= size <= {MAX_VARIANCE_SIZE} (the window \
+                 is centred on the pixel), got {size}"
+            )));
+        }
+        match ctx.image("image")? {
+            AnyImage::Gray8(src) => local_variance(ctx, src, size as usize),
+            AnyImage::Gray16(src) => local_variance(ctx, src, size as usize),
+            AnyImage::GrayF32(src) => local_variance(ctx, src, size as usize),
+        }
+    }
+}
+
+fn local_variance<S: VarSample>(
+    ctx: &RunContext<'_>,
+    src: ImageView<'_, S>,
+    size: usize,
+) -> Result<(), OpError> {
+    let mut out = ctx.alloc::<f32>("image", src.width(), src.height())?;
+    variance::local_variance(ctx, src, size, &mut out)
+}
+
 mmpipe_plugin_api::export_plugin! {
     name: "filters",
     version: env!("CARGO_PKG_VERSION"),
-    operators: [Gaussian],
+    operators: [Gaussian, Variance],
 }
 
 #[cfg(test)]
@@ -266,6 +341,49 @@ mod tests {
         // Only the centre tap of each pass sees the image: 10 * (1 - w0^2).
         let expect = 10.0 * (1.0 - centre * centre);
         assert!((out.as_grayf32().unwrap().pixels()[0] - expect).abs() < 1e-5);
+    }
+
+    fn run_variance(input: OwnedImage, size: i64) -> Result<Image<f32>, OpError> {
+        let out = testing::run(
+            &Variance,
+            &[("image", TestInput::Image(input))],
+            &[("size", Value::Int(size))],
+        )?;
+        Ok(out.image("image").as_grayf32().expect("grayf32 output").clone())
+    }
+
+    #[test]
+    fn variance_schema_is_documented() {
+        let s = Variance.schema();
+        assert!(!s.description.is_empty());
+        assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
+        assert!(s.params.iter().all(|p| !p.doc.is_empty()));
+        assert_eq!(s.find_param("size").unwrap().default, Some(Value::Int(3)));
+    }
+
+    #[test]
+    fn variance_of_every_format() {
+        // A checkerboard of 0 and 2: interior 3x3 windows hold five of one
+        // value and four of the other, variance 1 - 1/81.
+        let check = |out: Image<f32>| {
+            assert_eq!((out.width(), out.height()), (6, 5));
+            assert!((out.get(2, 2) - (1.0 - 1.0 / 81.0)).abs() < 1e-6);
+            // Corner: {0, 2, 2, 0} -> variance 1.
+            assert!((out.get(0, 0) - 1.0).abs() < 1e-6);
+        };
+        let f = |x: usize, y: usize| if (x + y) % 2 == 0 { 0u8 } else { 2 };
+        check(run_variance(Image::from_fn(6, 5, f).into(), 3).unwrap());
+        check(run_variance(Image::from_fn(6, 5, |x, y| u16::from(f(x, y))).into(), 3).unwrap());
+        check(run_variance(Image::from_fn(6, 5, |x, y| f32::from(f(x, y))).into(), 3).unwrap());
+    }
+
+    #[test]
+    fn variance_refuses_even_and_out_of_range_sizes() {
+        for size in [0, 2, 4, -3, MAX_VARIANCE_SIZE + 2] {
+            let err = run_variance(Image::<u8>::new(4, 4).into(), size).unwrap_err();
+            assert_eq!(err.kind, ErrorKind::InvalidParam, "size {size}");
+            assert!(err.message.contains("odd"), "{}", err.message);
+        }
     }
 
     #[test]
