@@ -1,8 +1,11 @@
-//! Oracle tests: every `erode` / `dilate` case of
-//! `shared/fixtures/cases.json` (computed independently with scipy), run
-//! through the in-process harness and compared with the case's rule.
+//! Oracle tests: every `erode`, `dilate`, `gradient` and `laplacian` case of
+//! `shared/fixtures/cases.json` (computed independently with numpy and
+//! scipy), run through the in-process harness and compared with the case's
+//! rule. Gradient and Laplacian cases run twice: from the image, and from
+//! erosion and dilation computed by this plugin and passed on the shared
+//! `dilation` / `erosion` ports, as the MGT flow does.
 
-use crate::{Dilate, Erode};
+use crate::{Dilate, Erode, Gradient, Laplacian};
 use mmpipe_plugin_api::testing::{self, TestInput};
 use mmpipe_plugin_api::{Image, Operator, OwnedImage, Value};
 use serde_json::Value as Json;
@@ -142,11 +145,26 @@ fn json_to_value(v: &Json) -> Value {
     }
 }
 
+/// The operators with oracle cases.
+const OPS: [&str; 4] = ["erode", "dilate", "gradient", "laplacian"];
+
+/// How a case's operator gets its inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Route {
+    /// From `image` (and `se`).
+    Image,
+    /// Gradient and Laplacian from `dilation` and `erosion` computed first
+    /// by this plugin's `dilate` and `erode`.
+    Shared,
+}
+
 /// Runs one case; `Ok` is the largest difference, `Err` describes the mismatch.
-fn run_case(dir: &Path, case: &Json) -> Result<f64, String> {
+fn run_case(dir: &Path, case: &Json, route: Route) -> Result<f64, String> {
     let op: &dyn Operator = match case["op"].as_str() {
         Some("erode") => &Erode,
         Some("dilate") => &Dilate,
+        Some("gradient") => &Gradient,
+        Some("laplacian") => &Laplacian,
         other => return Err(format!("unexpected op {other:?}")),
     };
     let input = load_input(&dir.join(case["inputs"]["image"].as_str().ok_or("no input image")?))?;
@@ -157,7 +175,19 @@ fn run_case(dir: &Path, case: &Json) -> Result<f64, String> {
         .map(|(k, v)| (k.clone(), json_to_value(v)))
         .collect();
     let params: Vec<(&str, Value)> = params.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
-    let out = testing::run(op, &[("image", TestInput::Image(input))], &params).map_err(|e| e.to_string())?;
+    let mut inputs = vec![("image", TestInput::Image(input.clone()))];
+    if route == Route::Shared {
+        for (port, producer) in [("dilation", &Dilate as &dyn Operator), ("erosion", &Erode)] {
+            let out = testing::run(producer, &[("image", TestInput::Image(input.clone()))], &params)
+                .map_err(|e| format!("{port}: {e}"))?;
+            inputs.push((port, TestInput::Image(out.image("image").clone())));
+        }
+        if case["op"] == "gradient" {
+            // The gradient needs no image when both are shared.
+            inputs.remove(0);
+        }
+    }
+    let out = testing::run(op, &inputs, &params).map_err(|e| e.to_string())?;
     let actual = to_grid(out.image("image"));
     let expected = load_expected(&dir.join(case["expected"].as_str().ok_or("no expected file")?))?;
     if (actual.width, actual.height) != (expected.width, expected.height) {
@@ -204,22 +234,36 @@ fn oracle_cases() {
     let mut ran = 0;
     let mut failures = Vec::new();
     let mut worst = 0.0f64;
-    for case in cases
-        .iter()
-        .filter(|c| matches!(c["op"].as_str(), Some("erode" | "dilate")))
-    {
-        ran += 1;
-        match run_case(&dir, case) {
-            Ok(d) => worst = worst.max(d),
-            Err(e) => failures.push(format!("{}: {e}", case["id"].as_str().unwrap_or("<no id>"))),
+    let mut per_op = [0usize; OPS.len()];
+    for case in cases.iter() {
+        let Some(i) = OPS.iter().position(|op| case["op"].as_str() == Some(op)) else {
+            continue;
+        };
+        per_op[i] += 1;
+        let routes: &[Route] = if i >= 2 {
+            &[Route::Image, Route::Shared]
+        } else {
+            &[Route::Image]
+        };
+        for &route in routes {
+            ran += 1;
+            match run_case(&dir, case, route) {
+                Ok(d) => worst = worst.max(d),
+                Err(e) => failures.push(format!(
+                    "{} ({route:?}): {e}",
+                    case["id"].as_str().unwrap_or("<no id>")
+                )),
+            }
         }
     }
-    assert!(ran > 0, "no erode/dilate cases in cases.json");
+    for (op, n) in OPS.iter().zip(per_op) {
+        assert!(n > 0, "no {op} cases in cases.json");
+    }
     assert!(
         failures.is_empty(),
         "{} of {ran} cases failed:\n{}",
         failures.len(),
         failures.join("\n")
     );
-    eprintln!("{ran} erode/dilate oracle cases passed (largest difference {worst})");
+    eprintln!("{ran} oracle runs passed ({per_op:?} cases of {OPS:?}; largest difference {worst})");
 }

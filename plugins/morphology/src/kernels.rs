@@ -1,9 +1,11 @@
-//! Flat grey-level erosion and dilation kernels.
+//! Flat grey-level morphology kernels: erosion, dilation, and what is built
+//! from them (opening, closing, top-hats, the morphological gradient and
+//! Laplacian of the paper's Eq. 4 and 5).
 //!
-//! Kept apart from the operator glue in `lib.rs` so that a later
-//! performance pass can replace them without touching schemas or
-//! parameter handling; the tests compare them with a brute-force
-//! reference written straight from the definitions.
+//! Kept apart from the operator glue in `lib.rs` so that schemas and
+//! parameter handling never change when a kernel does; the tests compare
+//! every path with a brute-force reference written straight from the
+//! definitions.
 //!
 //! With `X` the image, `B` the set of SE offsets `b = (dx, dy)` and `p` a
 //! pixel:
@@ -22,23 +24,82 @@
 //! the identity: the largest value for erosion (`255`, `65535`, `+∞`), the
 //! smallest for dilation.
 //!
-//! Strategy:
+//! # Strategy
 //!
-//! * rectangles (`square:n`, `rect:WxH`, all-ones matrices) are separable: a
-//!   row pass with a running window (van Herk / Gil-Werman, three
-//!   comparisons per pixel whatever the width) and then a column pass that
-//!   combines whole rows (auto-vectorized, `O(H)` per pixel);
-//! * every other SE is decomposed, row by row, into horizontal runs of
-//!   offsets; each run is one windowed pass over a source row (van Herk for
-//!   long runs, shifted whole-row combines for short ones).
+//! Output rows are cut into bands of consecutive rows (fixed by the image
+//! height and the SE, never by the thread count); a [`Driver`] runs the bands,
+//! in parallel on the host's pool or in a plain loop. Within a band, rows are
+//! produced top to bottom by a small state machine, so a sliding window over
+//! rows costs O(1) per row. Band state (row buffers) is pooled and reused
+//! across the bands of a call.
+//!
+//! * Rectangles (`square:n`, `rect:WxH`, all-ones matrices) are separable and
+//!   fused: for every output row the vertical extremum goes into a row buffer
+//!   (in L1), and the horizontal extremum of that buffer goes straight into
+//!   the output row, so the image is read once and written once.
+//!   - Vertical, height 3: the extremum of the 3 source rows, combined as
+//!     whole row slices (chunked loops that compile to `pminub` / `pmaxub` /
+//!     `minps` ...).
+//!   - Vertical, taller: van Herk / Gil-Werman, vectorized across columns:
+//!     the band is cut into blocks of `k` rows; each block's suffix extrema
+//!     are computed bottom-up into a `k`-row buffer, the next block's prefix
+//!     extremum is a running row, and every output row is one combine of the
+//!     two: three row combines per row whatever `k`.
+//!   - Horizontal, width 3 or 5: one 3- or 5-tap combine of the padded row
+//!     buffer.
+//!   - Horizontal, wider: quadrupling (windows of 4, 16, 64, ... pixels, each
+//!     pass a 4-tap combine of the previous level, then one 2- to 4-tap
+//!     combine of overlapping windows), `⌈log4 k⌉` whole-row vectorized
+//!     passes over L1-resident buffers: 2 passes for k = 15, 3 for k = 31.
+//!     A scalar van Herk row pass (3 combines per pixel, but a serial
+//!     dependency chain along the row) measured about 10× slower than these
+//!     vectorized passes on 4096-pixel rows for k = 15, 31 and 63.
+//! * Every other SE (crosses, disks, matrices) is a list of horizontal runs
+//!   per SE row. Each source row gets a doubling table (the extremum of every
+//!   window of 1, 2, 4, ... pixels, built once per source row and cached in
+//!   a ring while the rows that need it are produced), so each run of any
+//!   length costs one vectorized combine of two table rows.
+//! * The gradient and Laplacian from an image compute erosion and dilation
+//!   rows side by side in one pass (two state machines over the same band)
+//!   and write only the f32 result; [`gradient_laplacian`] writes both.
+//!
+//! * Outputs of 32 MiB and more (a 4096² f32 image) are written with
+//!   non-temporal stores: each row is produced in an L1 buffer and streamed
+//!   to memory, skipping the read-for-ownership of output lines that would
+//!   not stay in the cache anyway. Smaller outputs are stored normally.
+//!
+//! The whole-row loops (`kernels/simd.rs`) are written once as safe slice
+//! loops and compiled twice, for the baseline target (SSE2 on x86-64) and
+//! with AVX2 enabled; the band code picks one at run time
+//! (`is_x86_feature_detected!`). Each loop is a function of its own, so the
+//! compiler sees its slices do not alias and vectorizes it cleanly (when the
+//! loops were instead inlined into one large AVX2 band function, it
+//! reloaded pointers from the stack inside them). The only `unsafe` code:
+//! calling the AVX2 builds (allowed only through a value that CPU detection
+//! returns), the streaming store loop, and `sfence`.
 //!
 //! Min and max are exact, so results never depend on how rows are spread
-//! over threads. For `f32` the combine is [`f32::min`] / [`f32::max`], which
-//! skip NaN: a NaN input pixel is ignored unless the whole window is NaN.
+//! over threads or on the instruction set. For `f32`, NaN pixels are ignored
+//! like pixels outside the image: a window holding only NaN gets the
+//! identity (+∞ for erosion, −∞ for dilation). Bands whose source rows hold
+//! no NaN (checked first, with a vectorized scan) combine with a plain
+//! compare-and-select (one `minps`); bands that hold NaN use [`f32::min`] /
+//! [`f32::max`], which skip NaN, and map all-NaN windows to the identity.
+//! `-0.0` and `+0.0` compare equal; which of them a window of both yields is
+//! unspecified, but fixed for a given image and SE (never dependent on
+//! threads).
 
 use mmpipe_plugin_api::{
-    Image, ImageMut, ImageView, OpError, Pixel, RunContext, SeShape, StructuringElement,
+    AnyImage, Image, ImageMut, ImageView, OpError, Pixel, RunContext, SeShape, StructuringElement,
 };
+use std::marker::PhantomData;
+use std::sync::Mutex;
+
+mod simd;
+
+#[cfg(target_arch = "x86_64")]
+use simd::Avx2;
+use simd::{stream_fence, stream_row, Base, RowOps};
 
 /// A pixel type the kernels work on: a totally ordered lattice with a
 /// bottom and a top element.
@@ -51,6 +112,21 @@ pub trait MorphPixel: Pixel {
     fn min_px(self, other: Self) -> Self;
     /// The larger of two values.
     fn max_px(self, other: Self) -> Self;
+    /// `self − lower`, for `lower ≤ self` (top-hats: never negative by
+    /// construction; integer formats saturate at 0 all the same).
+    fn diff(self, lower: Self) -> Self;
+    /// The value as `f32` (exact for `u8` and `u16`).
+    fn to_f32(self) -> f32;
+    /// Whether the type has NaN values.
+    const HAS_NAN: bool;
+    /// Whether the value is NaN.
+    fn is_nan(self) -> bool;
+    /// The smaller of two values that are not NaN (for `f32`, a plain
+    /// compare-and-select: one `minps`, where [`MorphPixel::min_px`] needs
+    /// three to skip NaN).
+    fn min_plain(self, other: Self) -> Self;
+    /// The larger of two values that are not NaN.
+    fn max_plain(self, other: Self) -> Self;
 }
 
 macro_rules! int_pixel {
@@ -64,6 +140,27 @@ macro_rules! int_pixel {
             }
             #[inline(always)]
             fn max_px(self, other: Self) -> Self {
+                self.max(other)
+            }
+            #[inline(always)]
+            fn diff(self, lower: Self) -> Self {
+                self.saturating_sub(lower)
+            }
+            #[inline(always)]
+            fn to_f32(self) -> f32 {
+                f32::from(self)
+            }
+            const HAS_NAN: bool = false;
+            #[inline(always)]
+            fn is_nan(self) -> bool {
+                false
+            }
+            #[inline(always)]
+            fn min_plain(self, other: Self) -> Self {
+                self.min(other)
+            }
+            #[inline(always)]
+            fn max_plain(self, other: Self) -> Self {
                 self.max(other)
             }
         }
@@ -83,6 +180,35 @@ impl MorphPixel for f32 {
     fn max_px(self, other: Self) -> Self {
         self.max(other)
     }
+    #[inline(always)]
+    fn diff(self, lower: Self) -> Self {
+        self - lower
+    }
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+    const HAS_NAN: bool = true;
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        self.is_nan()
+    }
+    #[inline(always)]
+    fn min_plain(self, other: Self) -> Self {
+        if self < other {
+            self
+        } else {
+            other
+        }
+    }
+    #[inline(always)]
+    fn max_plain(self, other: Self) -> Self {
+        if self > other {
+            self
+        } else {
+            other
+        }
+    }
 }
 
 /// The lattice operation of a kernel: min (erosion) or max (dilation).
@@ -91,6 +217,29 @@ pub trait Extremum: Copy + Send + Sync + 'static {
     fn identity<T: MorphPixel>() -> T;
     /// Combines two values.
     fn combine<T: MorphPixel>(a: T, b: T) -> T;
+    /// Combines two values that are not NaN (the same result, cheaper).
+    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T;
+}
+
+/// `O` for inputs known to hold no NaN: the same results through
+/// [`Extremum::combine_plain`] (for `f32`, one vector instruction per
+/// combine instead of three). Integer formats never need the distinction.
+#[derive(Debug, Clone, Copy)]
+pub struct NoNan<O>(PhantomData<O>);
+
+impl<O: Extremum> Extremum for NoNan<O> {
+    #[inline(always)]
+    fn identity<T: MorphPixel>() -> T {
+        O::identity()
+    }
+    #[inline(always)]
+    fn combine<T: MorphPixel>(a: T, b: T) -> T {
+        O::combine_plain(a, b)
+    }
+    #[inline(always)]
+    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T {
+        O::combine_plain(a, b)
+    }
 }
 
 /// Minimum: erosion.
@@ -110,6 +259,10 @@ impl Extremum for Min {
     fn combine<T: MorphPixel>(a: T, b: T) -> T {
         a.min_px(b)
     }
+    #[inline(always)]
+    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T {
+        a.min_plain(b)
+    }
 }
 
 impl Extremum for Max {
@@ -121,48 +274,274 @@ impl Extremum for Max {
     fn combine<T: MorphPixel>(a: T, b: T) -> T {
         a.max_px(b)
     }
-}
-
-/// How output rows are produced: in parallel on the host's pool, or in a
-/// plain loop (tests, benchmarks).
-pub trait RowDriver {
-    /// Calls `f(y, row)` once for every row of `img`.
-    fn for_each_row<T, F>(&self, img: &mut ImageMut<'_, T>, f: F) -> Result<(), OpError>
-    where
-        T: Pixel,
-        F: Fn(usize, &mut [T]) + Sync;
-}
-
-impl RowDriver for RunContext<'_> {
-    fn for_each_row<T, F>(&self, img: &mut ImageMut<'_, T>, f: F) -> Result<(), OpError>
-    where
-        T: Pixel,
-        F: Fn(usize, &mut [T]) + Sync,
-    {
-        img.par_rows(self, f)
+    #[inline(always)]
+    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T {
+        a.max_plain(b)
     }
 }
 
-/// Runs every row in order on the calling thread.
+// ---------------------------------------------------------------------------
+// Instruction sets
+// ---------------------------------------------------------------------------
+
+/// The instruction set the row loops run with.
+#[derive(Debug, Clone, Copy)]
+enum Isa {
+    /// The compilation target's baseline (SSE2 on x86-64).
+    Baseline,
+    /// AVX2 (256-bit integer and float vectors), detected on this CPU.
+    #[cfg(target_arch = "x86_64")]
+    Avx2(Avx2),
+}
+
+impl Isa {
+    /// The best instruction set of this CPU.
+    fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx2) = Avx2::detect() {
+            return Isa::Avx2(avx2);
+        }
+        Isa::Baseline
+    }
+
+    /// Every instruction set this CPU can run (for tests).
+    #[cfg(test)]
+    fn available() -> Vec<Isa> {
+        let mut all = vec![Isa::Baseline];
+        if !matches!(Isa::detect(), Isa::Baseline) {
+            all.push(Isa::detect());
+        }
+        all
+    }
+}
+
+/// Evaluates `$body` with `$ops` bound to the [`RowOps`] of `$isa` (the body
+/// is compiled once per instruction set).
+macro_rules! on_isa {
+    ($isa:expr, $ops:ident => $body:expr) => {
+        match $isa {
+            Isa::Baseline => {
+                let $ops = Base;
+                $body
+            }
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2(avx2) => {
+                let $ops = avx2;
+                $body
+            }
+        }
+    };
+}
+
+/// Output images at least this large are written with non-temporal
+/// stores ([`stream_row`]): they do not fit in a cache anyway, so skipping
+/// the read-for-ownership of every output line saves a third of the memory
+/// traffic (measured: a 4096² f32 pass about 25% faster). Smaller outputs
+/// (a 4096² gray8 image is 16 MiB) are written normally, so that they stay
+/// in the cache for the next node.
+const STREAM_MIN_BYTES: usize = 32 << 20;
+
+/// How a kernel call is run: instruction set, and (tests only) band height
+/// and whether outputs are streamed.
+#[derive(Debug, Clone, Copy)]
+struct Tuning {
+    isa: Isa,
+    /// Rows per band; `None` picks [`default_band_rows`].
+    band_rows: Option<usize>,
+    /// Non-temporal output stores; `None` picks by size
+    /// ([`STREAM_MIN_BYTES`]).
+    stream: Option<bool>,
+    /// Bands whose source rows hold no NaN use [`NoNan`] combines (tests
+    /// turn this off to run the NaN-skipping combines on every band).
+    plain: bool,
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Tuning {
+            isa: Isa::detect(),
+            band_rows: None,
+            stream: None,
+            plain: true,
+        }
+    }
+}
+
+impl Tuning {
+    /// Whether an output image of `w × h` pixels of `T` is streamed.
+    fn streams<T>(&self, w: usize, h: usize) -> bool {
+        let bytes = w.saturating_mul(h).saturating_mul(std::mem::size_of::<T>());
+        self.stream.unwrap_or(bytes >= STREAM_MIN_BYTES)
+    }
+}
+
+/// Where a band's output rows go: straight into the image, or through an
+/// L1-resident row that is then streamed to the image.
+struct RowSink<T> {
+    stream: bool,
+    row: Vec<T>,
+}
+
+impl<T: MorphPixel> RowSink<T> {
+    fn new(stream: bool, w: usize) -> Self {
+        RowSink {
+            stream,
+            row: if stream { vec![T::default(); w] } else { Vec::new() },
+        }
+    }
+
+    /// Calls `fill(row)` for row `i` of `band` and puts the row in place; a
+    /// streaming sink needs [`stream_fence`] after the band's last row.
+    fn put(&mut self, band: &mut ImageMut<'_, T>, i: usize, fill: impl FnOnce(&mut [T])) {
+        if self.stream {
+            fill(&mut self.row);
+            stream_row(&self.row, band.row_mut(i));
+        } else {
+            fill(band.row_mut(i));
+        }
+    }
+
+    /// Calls `fill(i, row)` for every row `i` of `band`, putting each row in
+    /// place.
+    fn rows(&mut self, band: &mut ImageMut<'_, T>, mut fill: impl FnMut(usize, &mut [T])) {
+        for i in 0..band.height() {
+            self.put(band, i, |row| fill(i, row));
+        }
+        if self.stream {
+            stream_fence();
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Drivers, bands and pooled band state
+// ---------------------------------------------------------------------------
+
+/// Runs independent work items: in parallel on the host's pool
+/// ([`RunContext`]) or in a plain loop ([`Sequential`]; tests, benchmarks).
+/// Items are bands of rows fixed before the call, so results never depend on
+/// the driver.
+pub trait Driver {
+    /// Calls `f(i)` exactly once for every `i` in `0..n`, in any order,
+    /// possibly concurrently.
+    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
+    where
+        F: Fn(usize) + Sync;
+}
+
+impl Driver for RunContext<'_> {
+    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
+    where
+        F: Fn(usize) + Sync,
+    {
+        self.parallel_for(n, 1, |range| range.for_each(&f))
+    }
+}
+
+/// Runs every item in order on the calling thread.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Sequential;
 
-impl RowDriver for Sequential {
-    fn for_each_row<T, F>(&self, img: &mut ImageMut<'_, T>, f: F) -> Result<(), OpError>
+impl Driver for Sequential {
+    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
     where
-        T: Pixel,
-        F: Fn(usize, &mut [T]) + Sync,
+        F: Fn(usize) + Sync,
     {
-        for y in 0..img.height() {
-            f(y, img.row_mut(y));
-        }
+        (0..n).for_each(f);
         Ok(())
     }
 }
 
-/// Runs of at least this many offsets use the van Herk window; shorter ones
-/// combine shifted rows directly.
-const VAN_HERK_MIN_RUN: usize = 4;
+/// Calls `f(first_row, band)` for every band of `band_rows` rows of `img`.
+fn for_bands<T, D, F>(driver: &D, img: &mut ImageMut<'_, T>, band_rows: usize, f: F) -> Result<(), OpError>
+where
+    T: Pixel,
+    D: Driver,
+    F: Fn(usize, &mut ImageMut<'_, T>) + Sync,
+{
+    let bands: Vec<Mutex<ImageMut<'_, T>>> = img.bands_mut(band_rows).into_iter().map(Mutex::new).collect();
+    driver.for_each(bands.len(), |i| {
+        // Each band is locked exactly once, by its own item.
+        let mut band = bands[i].lock().unwrap_or_else(|e| e.into_inner());
+        f(i * band_rows, &mut band);
+    })
+}
+
+/// [`for_bands`] over two images of the same height, band by band.
+fn for_bands2<A, B, D, F>(
+    driver: &D,
+    a: &mut ImageMut<'_, A>,
+    b: &mut ImageMut<'_, B>,
+    band_rows: usize,
+    f: F,
+) -> Result<(), OpError>
+where
+    A: Pixel,
+    B: Pixel,
+    D: Driver,
+    F: Fn(usize, &mut ImageMut<'_, A>, &mut ImageMut<'_, B>) + Sync,
+{
+    assert_eq!(a.height(), b.height(), "output heights differ");
+    let bands: Vec<Mutex<(ImageMut<'_, A>, ImageMut<'_, B>)>> = a
+        .bands_mut(band_rows)
+        .into_iter()
+        .zip(b.bands_mut(band_rows))
+        .map(Mutex::new)
+        .collect();
+    driver.for_each(bands.len(), |i| {
+        let mut pair = bands[i].lock().unwrap_or_else(|e| e.into_inner());
+        let (x, y) = &mut *pair;
+        f(i * band_rows, x, y);
+    })
+}
+
+/// Band state reused across the bands of one call, so that row buffers
+/// (a van Herk block is `k` rows) are allocated once per worker, not once
+/// per band.
+struct Pool<S>(Mutex<Vec<S>>);
+
+impl<S> Pool<S> {
+    fn new() -> Self {
+        Pool(Mutex::new(Vec::new()))
+    }
+
+    /// Runs `f` on a pooled state, or a new one from `make`.
+    fn with<R>(&self, make: impl FnOnce() -> S, f: impl FnOnce(&mut S) -> R) -> R {
+        let taken = self.0.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        let mut state = taken.unwrap_or_else(make);
+        let r = f(&mut state);
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).push(state);
+        r
+    }
+}
+
+/// Rows per band for a pass whose windows span `ky` rows: a multiple of the
+/// van Herk block height `ky`, long enough that re-aligning blocks at each
+/// band start costs little, short enough for a host pool to balance (a
+/// 4096-row image gives 32 to 128 bands).
+fn default_band_rows(ky: usize) -> usize {
+    if ky <= 8 {
+        32
+    } else {
+        4 * ky
+    }
+}
+
+/// Rows per band for per-pixel passes.
+const MAP_BAND_ROWS: usize = 32;
+
+// ---------------------------------------------------------------------------
+// Plans
+// ---------------------------------------------------------------------------
+
+/// Vertical windows up to this half-height combine their rows directly;
+/// taller ones use van Herk (for 5 rows, measured faster than combining 5
+/// rows).
+const DIRECT_MAX_RY: usize = 1;
+
+/// Horizontal windows up to this half-width are direct taps; wider ones use
+/// doubling.
+const DIRECT_MAX_RX: usize = 2;
 
 /// One row of an SE: its vertical offset and its horizontal runs of
 /// consecutive offsets `dx ∈ a..=b`.
@@ -172,7 +551,8 @@ struct SeRow {
     runs: Vec<(isize, isize)>,
 }
 
-/// An SE prepared for the kernels.
+/// An SE prepared for the kernels: the offsets `b` of a window over
+/// `p + b`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 enum Plan {
     /// A full rectangle of half-sizes `rx`, `ry`: separable.
@@ -206,433 +586,951 @@ impl Plan {
         }
         Plan::Rows(rows)
     }
+
+    /// The same windows on a `w × h` image (both ≥ 1), with the work
+    /// bounded: a rectangle wider or taller than the image covers all of it
+    /// from every pixel, so its half-sizes are clamped; runs are clipped to
+    /// the offsets that can reach a pixel of the row (`|dx| < w`), and SE
+    /// rows that can reach no row (`|dy| ≥ h`) are dropped.
+    fn clamped(&self, w: usize, h: usize) -> Plan {
+        match self {
+            Plan::Rect { rx, ry } => Plan::Rect {
+                rx: (*rx).min(w - 1),
+                ry: (*ry).min(h - 1),
+            },
+            Plan::Rows(rows) => {
+                let (w, h) = (w as isize, h as isize);
+                Plan::Rows(
+                    rows.iter()
+                        .filter(|r| r.dy.abs() < h)
+                        .map(|r| SeRow {
+                            dy: r.dy,
+                            runs: r
+                                .runs
+                                .iter()
+                                .map(|&(a, b)| (a.max(-(w - 1)), b.min(w - 1)))
+                                .filter(|&(a, b)| a <= b)
+                                .collect(),
+                        })
+                        .filter(|r| !r.runs.is_empty())
+                        .collect(),
+                )
+            }
+        }
+    }
+
+    /// How many rows above and below an output row its window reads.
+    fn reach(&self) -> (usize, usize) {
+        match self {
+            Plan::Rect { ry, .. } => (*ry, *ry),
+            Plan::Rows(rows) => {
+                let dy = rows.iter().map(|r| r.dy);
+                let up = dy.clone().min().unwrap_or(0).min(0).unsigned_abs();
+                let down = dy.max().unwrap_or(0).max(0) as usize;
+                (up, down)
+            }
+        }
+    }
+
+    /// Height of the vertical window (for band sizing).
+    fn rows_spanned(&self) -> usize {
+        match self {
+            Plan::Rect { ry, .. } => 2 * ry + 1,
+            Plan::Rows(_) => 1,
+        }
+    }
 }
 
-/// Erosion `ε_B(X)(p) = min_{b ∈ B} X(p + b)` of `src` into `dst` (same
-/// size), outside pixels ignored.
-pub fn erode<T: MorphPixel, D: RowDriver>(
-    driver: &D,
+// ---------------------------------------------------------------------------
+// Separable rectangles: vertical and horizontal passes
+// ---------------------------------------------------------------------------
+
+/// `out = O over src rows lo..=hi` (all inside the image, at most 3).
+fn fold_rows<S: RowOps, T: MorphPixel, O: Extremum>(
+    ops: S,
     src: ImageView<'_, T>,
-    se: &StructuringElement,
-    dst: &mut ImageMut<'_, T>,
-) -> Result<(), OpError> {
-    window::<T, Min, D>(driver, src, &Plan::new(se), dst)
+    lo: usize,
+    hi: usize,
+    out: &mut [T],
+) {
+    match hi - lo {
+        0 => out.copy_from_slice(src.row(lo)),
+        1 => ops.combine2::<T, O>(out, src.row(lo), src.row(hi)),
+        _ => {
+            ops.combine3::<T, O>(out, src.row(lo), src.row(lo + 1), src.row(lo + 2));
+            for y in lo + 3..=hi {
+                ops.combine_assign::<T, O>(out, src.row(y));
+            }
+        }
+    }
 }
 
-/// Dilation `δ_B(X)(p) = max_{b ∈ B} X(p − b)` of `src` into `dst` (same
-/// size), outside pixels ignored: a window maximum over the reflected SE.
-pub fn dilate<T: MorphPixel, D: RowDriver>(
-    driver: &D,
-    src: ImageView<'_, T>,
-    se: &StructuringElement,
-    dst: &mut ImageMut<'_, T>,
-) -> Result<(), OpError> {
-    window::<T, Max, D>(driver, src, &Plan::new(&se.reflected()), dst)
+/// The vertical pass of a rectangle, for the rows of one band in order.
+enum Vertical<T> {
+    /// Combine the `2 ry + 1 ≤ 3` rows directly.
+    Direct { ry: usize },
+    /// van Herk / Gil-Werman over blocks of `k = 2 ry + 1` rows aligned at
+    /// `y0 − ry` (`y0` the band's first row): `suffix` holds the current
+    /// block's suffix extrema (`k` rows), `prefix` the running extremum of
+    /// the next block.
+    VanHerk {
+        ry: usize,
+        y0: usize,
+        suffix: Vec<T>,
+        prefix: Vec<T>,
+    },
 }
 
-/// `dst(p) = O over b in the plan of src(p + b)`.
-fn window<T: MorphPixel, O: Extremum, D: RowDriver>(
-    driver: &D,
+impl<T: MorphPixel> Vertical<T> {
+    fn new(w: usize, ry: usize) -> Self {
+        if ry <= DIRECT_MAX_RY {
+            Vertical::Direct { ry }
+        } else {
+            let k = 2 * ry + 1;
+            Vertical::VanHerk {
+                ry,
+                y0: 0,
+                suffix: vec![T::default(); k * w],
+                prefix: vec![T::default(); w],
+            }
+        }
+    }
+
+    /// Starts a band at row `y0`.
+    fn restart(&mut self, band_y0: usize) {
+        if let Vertical::VanHerk { y0, .. } = self {
+            *y0 = band_y0;
+        }
+    }
+
+    /// `out = O over src rows y − ry ..= y + ry` (rows outside ignored).
+    /// With van Herk, `y` must run through the band's rows in order.
+    fn row<S: RowOps, O: Extremum>(&mut self, ops: S, src: ImageView<'_, T>, y: usize, out: &mut [T]) {
+        match self {
+            Vertical::Direct { ry } => {
+                let lo = y.saturating_sub(*ry);
+                let hi = (y + *ry).min(src.height() - 1);
+                fold_rows::<S, T, O>(ops, src, lo, hi, out);
+            }
+            Vertical::VanHerk {
+                ry,
+                y0,
+                suffix,
+                prefix,
+            } => van_herk_rows::<S, T, O>(ops, src, *ry, *y0, y, suffix, prefix, out),
+        }
+    }
+}
+
+/// One output row of the vertical van Herk pass (see [`Vertical::VanHerk`]).
+///
+/// Output row `y` at `rel = y − y0 = m·k + j` has the window
+/// `[b + j, b + j + k − 1]` where `b = y0 − ry + m·k` is the start of block
+/// `m`: the suffix of block `m` from offset `j`, and (for `j > 0`) the first
+/// `j` rows of block `m + 1`.
+#[allow(clippy::too_many_arguments)]
+fn van_herk_rows<S: RowOps, T: MorphPixel, O: Extremum>(
+    ops: S,
     src: ImageView<'_, T>,
-    plan: &Plan,
-    dst: &mut ImageMut<'_, T>,
-) -> Result<(), OpError> {
+    ry: usize,
+    y0: usize,
+    y: usize,
+    suffix: &mut [T],
+    prefix: &mut [T],
+    out: &mut [T],
+) {
+    let w = src.width();
+    let h = src.height() as isize;
+    let k = 2 * ry + 1;
+    let rel = y - y0;
+    let (m, j) = (rel / k, rel % k);
+    let block = y0 as isize - ry as isize + (m * k) as isize;
+    let row_at = |i: isize| (0..h).contains(&i).then(|| src.row(i as usize));
+    if j == 0 {
+        // Suffix extrema of block m, bottom up.
+        let last = &mut suffix[(k - 1) * w..k * w];
+        match row_at(block + k as isize - 1) {
+            Some(r) => last.copy_from_slice(r),
+            None => last.fill(O::identity()),
+        }
+        for i in (0..k - 1).rev() {
+            let (lo, hi) = suffix.split_at_mut((i + 1) * w);
+            let (cur, next) = (&mut lo[i * w..], &hi[..w]);
+            match row_at(block + i as isize) {
+                Some(r) => ops.combine2::<T, O>(cur, r, next),
+                None => cur.copy_from_slice(next),
+            }
+        }
+        out.copy_from_slice(&suffix[..w]);
+    } else {
+        let suffix = &suffix[j * w..(j + 1) * w];
+        match (j, row_at(block + (k + j - 1) as isize)) {
+            (1, Some(r)) => {
+                prefix.copy_from_slice(r);
+                ops.combine2::<T, O>(out, suffix, prefix);
+            }
+            (1, None) => {
+                prefix.fill(O::identity());
+                out.copy_from_slice(suffix);
+            }
+            // The prefix grows by one row and meets the suffix, in one loop.
+            (_, Some(r)) => ops.prefix_step::<T, O>(prefix, r, suffix, out),
+            (_, None) => ops.combine2::<T, O>(out, suffix, prefix),
+        }
+    }
+}
+
+/// The horizontal pass of a rectangle of half-width `rx ≥ 1`: the vertical
+/// pass writes into the middle of `padded` (`rx` identity values on each
+/// side, so borders need no special case), then [`Horizontal::apply`]
+/// writes the windowed extremum.
+struct Horizontal<T> {
+    rx: usize,
+    w: usize,
+    padded: Vec<T>,
+    a: Vec<T>,
+    b: Vec<T>,
+}
+
+impl<T: MorphPixel> Horizontal<T> {
+    fn new<O: Extremum>(w: usize, rx: usize) -> Self {
+        let len = w + 2 * rx;
+        let scratch = if rx > DIRECT_MAX_RX { len } else { 0 };
+        Horizontal {
+            rx,
+            w,
+            padded: vec![O::identity(); len],
+            a: vec![O::identity(); scratch],
+            b: vec![O::identity(); scratch],
+        }
+    }
+
+    /// Where the row to window goes.
+    fn middle(&mut self) -> &mut [T] {
+        &mut self.padded[self.rx..self.rx + self.w]
+    }
+
+    /// `dst[x] = O over middle[x − rx ..= x + rx]`.
+    fn apply<S: RowOps, O: Extremum>(&mut self, ops: S, dst: &mut [T]) {
+        let (w, rx) = (self.w, self.rx);
+        let p = &self.padded;
+        match rx {
+            1 => return ops.combine3::<T, O>(dst, &p[..w], &p[1..w + 1], &p[2..w + 2]),
+            2 => {
+                let taps = (&p[..w], &p[1..w + 1], &p[2..w + 2], &p[3..w + 3], &p[4..w + 4]);
+                return ops.combine5::<T, O>(dst, taps.0, taps.1, taps.2, taps.3, taps.4);
+            }
+            _ => {}
+        }
+        // Quadrupling: after the pass for span s, cur[i] = O over
+        // padded[i .. i + s] for i < valid; each pass combines 4 windows of
+        // s into one of 4s (4 loads, 1 store: these passes are bound by
+        // loads and stores, so fewer, wider passes beat doubling).
+        let k = 2 * rx + 1;
+        let len = w + 2 * rx;
+        let mut s = 1;
+        let mut valid = len;
+        let mut in_a: Option<bool> = None;
+        while k.div_ceil(s) > 4 {
+            let n = valid - 3 * s;
+            let (from, to): (&[T], &mut [T]) = match in_a {
+                None => (p, &mut self.a),
+                Some(true) => (&self.a, &mut self.b),
+                Some(false) => (&self.b, &mut self.a),
+            };
+            let taps = (
+                &from[..n],
+                &from[s..s + n],
+                &from[2 * s..2 * s + n],
+                &from[3 * s..3 * s + n],
+            );
+            ops.combine4::<T, O>(&mut to[..n], taps.0, taps.1, taps.2, taps.3);
+            in_a = Some(!in_a.unwrap_or(false));
+            valid = n;
+            s *= 4;
+        }
+        // Two to four windows of s, the last ending at k, cover the k-window.
+        let cur: &[T] = match in_a {
+            None => p,
+            Some(true) => &self.a,
+            Some(false) => &self.b,
+        };
+        let last = k - s;
+        let tap = |i: usize| &cur[i..i + w];
+        match k.div_ceil(s) {
+            2 => ops.combine2::<T, O>(dst, tap(0), tap(last)),
+            3 => ops.combine3::<T, O>(dst, tap(0), tap(s), tap(last)),
+            _ => ops.combine4::<T, O>(dst, tap(0), tap(s), tap(2 * s), tap(last)),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Any SE: runs over doubling tables
+// ---------------------------------------------------------------------------
+
+/// Doubling tables of source rows, for SEs given as runs.
+///
+/// The table of a source row is `levels` rows of `w + 2·pad` values: level
+/// `j` holds, at index `i`, the extremum of the padded row (`pad` identity
+/// values on each side) over `i .. i + 2^j`. A run `a..=b` of length
+/// `L`, with `2^m ≤ L < 2^(m+1)`, is then `O(level_m[x + pad + a],
+/// level_m[x + pad + b + 1 − 2^m])` for every `x`. Tables are cached in a
+/// ring with one slot per SE row offset, so each source row's table is
+/// built once while the rows that need it are produced.
+struct Tables<T> {
+    w: usize,
+    pad: usize,
+    levels: usize,
+    dy_min: isize,
+    /// Per slot: the source row it holds, and its table.
+    slots: Vec<(Option<usize>, Vec<T>)>,
+}
+
+impl<T: MorphPixel> Tables<T> {
+    fn new(w: usize, rows: &[SeRow]) -> Self {
+        let runs = || rows.iter().flat_map(|r| r.runs.iter());
+        let pad = runs()
+            .map(|&(a, b)| a.unsigned_abs().max(b.unsigned_abs()))
+            .max()
+            .unwrap_or(0);
+        let longest = runs().map(|&(a, b)| (b - a + 1) as usize).max().unwrap_or(1);
+        let levels = longest.ilog2() as usize + 1;
+        let dy_min = rows.iter().map(|r| r.dy).min().unwrap_or(0);
+        let dy_max = rows.iter().map(|r| r.dy).max().unwrap_or(0);
+        let n_slots = (dy_max - dy_min + 1) as usize;
+        Tables {
+            w,
+            pad,
+            levels,
+            dy_min,
+            slots: (0..n_slots).map(|_| (None, Vec::new())).collect(),
+        }
+    }
+
+    /// The table of source row `sy`, built if the ring does not hold it.
+    fn table<S: RowOps, O: Extremum>(&mut self, ops: S, src: ImageView<'_, T>, sy: usize) -> &[T] {
+        let (w, pad, levels) = (self.w, self.pad, self.levels);
+        let len = w + 2 * pad;
+        // Rows y + dy_min ..= y + dy_max map to distinct slots.
+        let slot = (sy as isize - self.dy_min).rem_euclid(self.slots.len() as isize) as usize;
+        let (tag, table) = &mut self.slots[slot];
+        if *tag != Some(sy) {
+            if table.is_empty() {
+                *table = vec![O::identity(); levels * len];
+            }
+            table[pad..pad + w].copy_from_slice(src.row(sy));
+            let mut valid = len;
+            for j in 1..levels {
+                let s = 1 << (j - 1);
+                let (prev, cur) = table[(j - 1) * len..(j + 1) * len].split_at_mut(len);
+                valid -= s;
+                ops.combine2::<T, O>(&mut cur[..valid], &prev[..valid], &prev[s..s + valid]);
+            }
+            *tag = Some(sy);
+        }
+        table
+    }
+
+    /// `out = O over the runs of `rows` at output row `y`.
+    fn row<S: RowOps, O: Extremum>(
+        &mut self,
+        ops: S,
+        src: ImageView<'_, T>,
+        rows: &[SeRow],
+        y: usize,
+        out: &mut [T],
+    ) {
+        let (w, pad) = (self.w, self.pad);
+        let len = w + 2 * pad;
+        out.fill(O::identity());
+        for row in rows {
+            let Some(sy) = y.checked_add_signed(row.dy).filter(|&sy| sy < src.height()) else {
+                continue;
+            };
+            let table = self.table::<S, O>(ops, src, sy);
+            for &(a, b) in &row.runs {
+                let run = (b - a + 1) as usize;
+                let m = run.ilog2() as usize;
+                let span = 1usize << m;
+                let level = &table[m * len..(m + 1) * len];
+                let left = (pad as isize + a) as usize;
+                if span == run {
+                    ops.combine_assign::<T, O>(out, &level[left..left + w]);
+                } else {
+                    let right = left + run - span;
+                    ops.combine2_assign::<T, O>(out, &level[left..left + w], &level[right..right + w]);
+                }
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Per-band row producers
+// ---------------------------------------------------------------------------
+
+/// Produces the rows `O over b in the plan of src(p + b)` of one band, top
+/// to bottom.
+struct Rows<'a, T, O> {
+    src: ImageView<'a, T>,
+    kind: RowsKind<'a, T>,
+    _op: PhantomData<O>,
+}
+
+enum RowsKind<'a, T> {
+    /// Vertical only (`rx = 0`): straight into the output row.
+    Column { vertical: Vertical<T> },
+    /// Vertical into the padded buffer, then horizontal into the output.
+    Rect {
+        vertical: Vertical<T>,
+        horizontal: Horizontal<T>,
+    },
+    /// Any other SE, run by run.
+    Runs { rows: &'a [SeRow], tables: Tables<T> },
+}
+
+impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
+    /// Rows of `plan` (clamped to the image) over `src`; call
+    /// [`Rows::restart`] before each band.
+    fn new(src: ImageView<'a, T>, plan: &'a Plan) -> Self {
+        let w = src.width();
+        let kind = match plan {
+            Plan::Rect { rx: 0, ry } => RowsKind::Column {
+                vertical: Vertical::new(w, *ry),
+            },
+            Plan::Rect { rx, ry } => RowsKind::Rect {
+                vertical: Vertical::new(w, *ry),
+                horizontal: Horizontal::new::<O>(w, *rx),
+            },
+            Plan::Rows(rows) => RowsKind::Runs {
+                rows,
+                tables: Tables::new(w, rows),
+            },
+        };
+        Rows {
+            src,
+            kind,
+            _op: PhantomData,
+        }
+    }
+
+    /// Starts a band at row `y0`. (Cached run tables stay valid: they
+    /// depend only on the source row.)
+    fn restart(&mut self, y0: usize) {
+        match &mut self.kind {
+            RowsKind::Column { vertical } | RowsKind::Rect { vertical, .. } => vertical.restart(y0),
+            RowsKind::Runs { .. } => {}
+        }
+    }
+
+    /// Writes output row `y` (called for the band's rows in order).
+    fn row<S: RowOps>(&mut self, ops: S, y: usize, out: &mut [T]) {
+        let src = self.src;
+        match &mut self.kind {
+            RowsKind::Column { vertical } => vertical.row::<S, O>(ops, src, y, out),
+            RowsKind::Rect { vertical, horizontal } => {
+                vertical.row::<S, O>(ops, src, y, horizontal.middle());
+                horizontal.apply::<S, O>(ops, out);
+            }
+            RowsKind::Runs { rows, tables } => tables.row::<S, O>(ops, src, rows, y, out),
+        }
+    }
+
+    /// Writes the rows of the band starting at `y0`; with `has_nan` (the
+    /// band reads NaN), windows that held only NaN get the identity.
+    fn band<S: RowOps>(
+        &mut self,
+        ops: S,
+        y0: usize,
+        band: &mut ImageMut<'_, T>,
+        sink: &mut RowSink<T>,
+        has_nan: bool,
+    ) {
+        self.restart(y0);
+        sink.rows(band, |i, out| {
+            self.row(ops, y0 + i, out);
+            if has_nan {
+                ops.nan_to_identity::<T, O>(out);
+            }
+        });
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Public kernels
+// ---------------------------------------------------------------------------
+
+/// Whether any of the source rows `rows` holds a NaN (never for integers).
+fn any_nan<S: RowOps, T: MorphPixel>(ops: S, src: ImageView<'_, T>, rows: std::ops::Range<usize>) -> bool {
+    T::HAS_NAN && rows.into_iter().any(|y| ops.any_nan(src.row(y)))
+}
+
+fn check_same_size<A: Pixel, B: Pixel>(src: &ImageView<'_, A>, dst: &ImageMut<'_, B>) {
     assert_eq!(
         (src.width(), src.height()),
         (dst.width(), dst.height()),
         "source and destination sizes differ"
     );
+}
+
+/// `dst(p) = O over b in the plan of src(p + b)`.
+fn window<T: MorphPixel, O: Extremum, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    plan: &Plan,
+    dst: &mut ImageMut<'_, T>,
+    tuning: Tuning,
+) -> Result<(), OpError> {
+    check_same_size(&src, dst);
     let (w, h) = (src.width(), src.height());
     if w == 0 || h == 0 {
         return Ok(());
     }
-    match plan {
-        Plan::Rect { rx, ry } => {
-            // A window wider than the image covers all of it from every
-            // pixel, so clamping changes nothing and bounds the work.
-            let rx = (*rx).min(w - 1) as isize;
-            let ry = (*ry).min(h - 1);
-            if ry == 0 {
-                return driver.for_each_row(dst, |y, out| {
-                    out.fill(O::identity());
-                    combine_window::<T, O>(src.row(y), -rx, rx, out, &mut Scratch::default());
-                });
-            }
-            if rx == 0 {
-                return column_pass::<T, O, D>(driver, src, ry, dst);
-            }
-            let mut tmp = Image::<T>::new(w, h);
-            driver.for_each_row(&mut tmp.view_mut(), |y, out| {
-                out.fill(O::identity());
-                combine_window::<T, O>(src.row(y), -rx, rx, out, &mut Scratch::default());
-            })?;
-            column_pass::<T, O, D>(driver, tmp.view(), ry, dst)
-        }
-        Plan::Rows(rows) => driver.for_each_row(dst, |y, out| {
-            out.fill(O::identity());
-            let mut scratch = Scratch::default();
-            for row in rows {
-                let Some(sy) = y.checked_add_signed(row.dy).filter(|&sy| sy < h) else {
-                    continue;
-                };
-                let line = src.row(sy);
-                for &(a, b) in &row.runs {
-                    combine_window::<T, O>(line, a, b, out, &mut scratch);
+    let plan = plan.clamped(w, h);
+    let band_rows = tuning
+        .band_rows
+        .unwrap_or_else(|| default_band_rows(plan.rows_spanned()));
+    let stream = tuning.streams::<T>(w, h);
+    let (up, down) = plan.reach();
+    let pool = Pool::new();
+    for_bands(driver, dst, band_rows, |y0, band| {
+        pool.with(
+            || (None, None, RowSink::new(stream, w)),
+            |(with_nan, plain, sink)| {
+                on_isa!(tuning.isa, ops => {
+                    let rows = y0.saturating_sub(up)..(y0 + band.height() + down).min(h);
+                    if tuning.plain && !any_nan(ops, src, rows) {
+                        let rows = plain.get_or_insert_with(|| Rows::<T, NoNan<O>>::new(src, &plan));
+                        rows.band(ops, y0, band, sink, false)
+                    } else {
+                        let rows = with_nan.get_or_insert_with(|| Rows::<T, O>::new(src, &plan));
+                        rows.band(ops, y0, band, sink, T::HAS_NAN)
+                    }
+                })
+            },
+        )
+    })
+}
+
+/// Erosion `ε_B(X)(p) = min_{b ∈ B} X(p + b)` of `src` into `dst` (same
+/// size), outside pixels ignored.
+pub fn erode<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    window::<T, Min, D>(driver, src, &Plan::new(se), dst, Tuning::default())
+}
+
+/// Dilation `δ_B(X)(p) = max_{b ∈ B} X(p − b)` of `src` into `dst` (same
+/// size), outside pixels ignored: a window maximum over the reflected SE.
+pub fn dilate<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    window::<T, Max, D>(driver, src, &Plan::new(&se.reflected()), dst, Tuning::default())
+}
+
+/// Opening `γ_B(X) = δ_B(ε_B(X))`: the largest image below `X` made of
+/// translates of `B` (bright details smaller than `B` vanish).
+pub fn opening<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    check_same_size(&src, dst);
+    let mut tmp = Image::<T>::new(src.width(), src.height());
+    erode(driver, src, se, &mut tmp.view_mut())?;
+    dilate(driver, tmp.view(), se, dst)
+}
+
+/// Closing `φ_B(X) = ε_B(δ_B(X))`: the smallest image above `X` whose
+/// complement is made of translates of `B` (dark details smaller than `B`
+/// vanish).
+pub fn closing<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    check_same_size(&src, dst);
+    let mut tmp = Image::<T>::new(src.width(), src.height());
+    dilate(driver, src, se, &mut tmp.view_mut())?;
+    erode(driver, tmp.view(), se, dst)
+}
+
+/// Which difference a top-hat takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum HatKind {
+    /// `x − opening`.
+    White,
+    /// `closing − x`.
+    Black,
+}
+
+/// `dst = x − dst` (white) or `dst − x` (black).
+fn hat<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    dst: &mut ImageMut<'_, T>,
+    kind: HatKind,
+    isa: Isa,
+) -> Result<(), OpError> {
+    for_bands(driver, dst, MAP_BAND_ROWS, |y0, band| {
+        on_isa!(isa, ops => {
+            for i in 0..band.height() {
+                let x = src.row(y0 + i);
+                match kind {
+                    HatKind::White => ops.diff_from(x, band.row_mut(i)),
+                    HatKind::Black => ops.diff_to(x, band.row_mut(i)),
                 }
             }
-        }),
+        })
+    })
+}
+
+/// White top-hat `X − γ_B(X)` (bright details smaller than `B`). Never
+/// negative, because the opening lies below `X`.
+pub fn tophat<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    opening(driver, src, se, dst)?;
+    hat(driver, src, dst, HatKind::White, Isa::detect())
+}
+
+/// Black top-hat `φ_B(X) − X` (dark details smaller than `B`). Never
+/// negative, because the closing lies above `X`.
+pub fn blackhat<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, T>,
+) -> Result<(), OpError> {
+    closing(driver, src, se, dst)?;
+    hat(driver, src, dst, HatKind::Black, Isa::detect())
+}
+
+/// Erosion (`A`: [`Min`] or [`NoNan<Min>`]) and dilation (`B`) rows of one
+/// band, side by side.
+struct Both<'a, T, A, B> {
+    erosion: Rows<'a, T, A>,
+    dilation: Rows<'a, T, B>,
+    e: Vec<T>,
+    d: Vec<T>,
+}
+
+impl<'a, T: MorphPixel, A: Extremum, B: Extremum> Both<'a, T, A, B> {
+    fn new(src: ImageView<'a, T>, plans: &'a (Plan, Plan)) -> Self {
+        Both {
+            erosion: Rows::new(src, &plans.0),
+            dilation: Rows::new(src, &plans.1),
+            e: vec![T::default(); src.width()],
+            d: vec![T::default(); src.width()],
+        }
+    }
+
+    fn restart(&mut self, y0: usize) {
+        self.erosion.restart(y0);
+        self.dilation.restart(y0);
+    }
+
+    /// Computes row `y` of both; returns (erosion, dilation). With
+    /// `has_nan`, windows that held only NaN get the identity.
+    fn row<S: RowOps>(&mut self, ops: S, y: usize, has_nan: bool) -> (&[T], &[T]) {
+        self.erosion.row(ops, y, &mut self.e);
+        self.dilation.row(ops, y, &mut self.d);
+        if has_nan {
+            ops.nan_to_identity::<T, A>(&mut self.e);
+            ops.nan_to_identity::<T, B>(&mut self.d);
+        }
+        (&self.e, &self.d)
     }
 }
 
-/// `dst(x, y) = O over src(x, y - ry ..= y + ry)`, rows outside ignored.
-fn column_pass<T: MorphPixel, O: Extremum, D: RowDriver>(
-    driver: &D,
+/// Rows above and below an output row that either plan reads.
+fn both_reach(plans: &(Plan, Plan)) -> (usize, usize) {
+    let (a, b) = (plans.0.reach(), plans.1.reach());
+    (a.0.max(b.0), a.1.max(b.1))
+}
+
+/// The erosion and dilation plans of `se`, clamped to `w × h`, and the
+/// default band height for both.
+fn both_plans(se: &StructuringElement, w: usize, h: usize) -> ((Plan, Plan), usize) {
+    let plans = (
+        Plan::new(se).clamped(w, h),
+        Plan::new(&se.reflected()).clamped(w, h),
+    );
+    let rows = default_band_rows(plans.0.rows_spanned().max(plans.1.rows_spanned()));
+    (plans, rows)
+}
+
+/// What [`derive`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Derived {
+    /// `½(d − e)` (Eq. 4).
+    Gradient,
+    /// `½(d + e) − x` (Eq. 5).
+    Laplacian,
+}
+
+/// The NaN-skipping and the plain [`Both`] of a worker, made on first use.
+type BothPair<'a, T> = (
+    Option<Both<'a, T, Min, Max>>,
+    Option<Both<'a, T, NoNan<Min>, NoNan<Max>>>,
+);
+
+/// Writes the gradient or Laplacian rows of one band.
+#[allow(clippy::too_many_arguments)]
+fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
+    ops: S,
+    both: &mut Both<'_, T, A, B>,
     src: ImageView<'_, T>,
-    ry: usize,
-    dst: &mut ImageMut<'_, T>,
-) -> Result<(), OpError> {
-    let h = src.height();
-    driver.for_each_row(dst, |y, out| {
-        let first = y.saturating_sub(ry);
-        let last = (y + ry).min(h - 1);
-        out.copy_from_slice(src.row(first));
-        for sy in first + 1..=last {
-            combine_into::<T, O>(out, src.row(sy));
+    kind: Derived,
+    y0: usize,
+    band: &mut ImageMut<'_, f32>,
+    sink: &mut RowSink<f32>,
+    has_nan: bool,
+) {
+    both.restart(y0);
+    sink.rows(band, |i, out| {
+        let y = y0 + i;
+        let (e, d) = both.row(ops, y, has_nan);
+        match kind {
+            Derived::Gradient => ops.gradient(d, e, out),
+            Derived::Laplacian => ops.laplacian(src.row(y), d, e, out),
         }
     })
 }
 
-/// Per-row buffers of the van Herk window.
-#[derive(Default)]
-struct Scratch<T> {
-    padded: Vec<T>,
-    prefix: Vec<T>,
-    suffix: Vec<T>,
-}
-
-/// `out[i] = O(out[i], src[i])`.
-#[inline]
-fn combine_into<T: MorphPixel, O: Extremum>(out: &mut [T], src: &[T]) {
-    for (o, &v) in out.iter_mut().zip(src) {
-        *o = O::combine(*o, v);
+/// The gradient or Laplacian of `src`, erosion and dilation computed in one
+/// pass.
+fn derive<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, f32>,
+    kind: Derived,
+    tuning: Tuning,
+) -> Result<(), OpError> {
+    check_same_size(&src, dst);
+    let (w, h) = (src.width(), src.height());
+    if w == 0 || h == 0 {
+        return Ok(());
     }
+    let (plans, rows) = both_plans(se, w, h);
+    let (up, down) = both_reach(&plans);
+    let stream = tuning.streams::<f32>(w, h);
+    let pool = Pool::new();
+    for_bands(driver, dst, tuning.band_rows.unwrap_or(rows), |y0, band| {
+        pool.with(
+            || ((None, None) as BothPair<'_, T>, RowSink::new(stream, w)),
+            |((with_nan, plain), sink)| {
+                on_isa!(tuning.isa, ops => {
+                    let rows = y0.saturating_sub(up)..(y0 + band.height() + down).min(h);
+                    if tuning.plain && !any_nan(ops, src, rows) {
+                        let both = plain.get_or_insert_with(|| Both::new(src, &plans));
+                        derive_band(ops, both, src, kind, y0, band, sink, false)
+                    } else {
+                        let both = with_nan.get_or_insert_with(|| Both::new(src, &plans));
+                        derive_band(ops, both, src, kind, y0, band, sink, T::HAS_NAN)
+                    }
+                })
+            },
+        )
+    })
 }
 
-/// `out[x] = O(out[x], O over line[x + a ..= x + b])`, indices outside the
-/// line ignored (`a <= b`, any signs).
-fn combine_window<T: MorphPixel, O: Extremum>(
-    line: &[T],
-    a: isize,
-    b: isize,
-    out: &mut [T],
-    scratch: &mut Scratch<T>,
+/// Morphological gradient (Eq. 4) `ρ_B(X) = ½(δ_B(X) − ε_B(X))`, in f32,
+/// erosion and dilation computed together in one pass and never stored.
+pub fn gradient<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, f32>,
+) -> Result<(), OpError> {
+    derive(driver, src, se, dst, Derived::Gradient, Tuning::default())
+}
+
+/// Morphological Laplacian (Eq. 5) `Λ_B(X) = ½(δ_B(X) + ε_B(X)) − X`, in
+/// f32, erosion and dilation computed together in one pass and never stored.
+pub fn laplacian<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    dst: &mut ImageMut<'_, f32>,
+) -> Result<(), OpError> {
+    derive(driver, src, se, dst, Derived::Laplacian, Tuning::default())
+}
+
+/// Gradient and Laplacian together: one pass computes erosion and dilation
+/// rows side by side and writes `ρ` and `Λ` (the MGT flow's steps 2 and 3).
+pub fn gradient_laplacian<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    rho: &mut ImageMut<'_, f32>,
+    lap: &mut ImageMut<'_, f32>,
+) -> Result<(), OpError> {
+    gradient_laplacian_tuned(driver, src, se, rho, lap, Tuning::default())
+}
+
+/// Writes the gradient and Laplacian rows of one band.
+#[allow(clippy::too_many_arguments)]
+fn gradient_laplacian_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
+    ops: S,
+    both: &mut Both<'_, T, A, B>,
+    src: ImageView<'_, T>,
+    y0: usize,
+    rho: &mut ImageMut<'_, f32>,
+    lap: &mut ImageMut<'_, f32>,
+    rho_sink: &mut RowSink<f32>,
+    lap_sink: &mut RowSink<f32>,
+    has_nan: bool,
 ) {
-    debug_assert!(a <= b);
-    debug_assert_eq!(line.len(), out.len());
-    let n = line.len() as isize;
-    // Clip the run to the offsets that can reach the line at all.
-    let (a, b) = (a.max(-(n - 1)), b.min(n - 1));
-    if a > b {
-        return;
+    both.restart(y0);
+    for i in 0..rho.height() {
+        let y = y0 + i;
+        let (e, d) = both.row(ops, y, has_nan);
+        rho_sink.put(rho, i, |out| ops.gradient(d, e, out));
+        lap_sink.put(lap, i, |out| ops.laplacian(src.row(y), d, e, out));
     }
-    let k = (b - a + 1) as usize;
-    if k < VAN_HERK_MIN_RUN {
-        for dx in a..=b {
-            combine_shifted::<T, O>(line, dx, out);
-        }
-    } else {
-        van_herk::<T, O>(line, a, k, out, scratch);
+    if rho_sink.stream || lap_sink.stream {
+        stream_fence();
     }
 }
 
-/// `out[x] = O(out[x], line[x + dx])` where `x + dx` is inside the line.
-#[inline]
-fn combine_shifted<T: MorphPixel, O: Extremum>(line: &[T], dx: isize, out: &mut [T]) {
-    let n = line.len();
-    let d = dx.unsigned_abs();
-    if d >= n {
-        return;
+fn gradient_laplacian_tuned<T: MorphPixel, D: Driver>(
+    driver: &D,
+    src: ImageView<'_, T>,
+    se: &StructuringElement,
+    rho: &mut ImageMut<'_, f32>,
+    lap: &mut ImageMut<'_, f32>,
+    tuning: Tuning,
+) -> Result<(), OpError> {
+    check_same_size(&src, rho);
+    check_same_size(&src, lap);
+    let (w, h) = (src.width(), src.height());
+    if w == 0 || h == 0 {
+        return Ok(());
     }
-    if dx >= 0 {
-        combine_into::<T, O>(&mut out[..n - d], &line[d..]);
-    } else {
-        combine_into::<T, O>(&mut out[d..], &line[..n - d]);
+    let (plans, rows) = both_plans(se, w, h);
+    let (up, down) = both_reach(&plans);
+    let stream = tuning.streams::<f32>(w, h);
+    let pool = Pool::new();
+    let band_rows = tuning.band_rows.unwrap_or(rows);
+    for_bands2(driver, rho, lap, band_rows, |y0, rho, lap| {
+        pool.with(
+            || {
+                (
+                    (None, None) as BothPair<'_, T>,
+                    RowSink::new(stream, w),
+                    RowSink::new(stream, w),
+                )
+            },
+            |((with_nan, plain), rho_sink, lap_sink)| {
+                on_isa!(tuning.isa, ops => {
+                    let rows = y0.saturating_sub(up)..(y0 + rho.height() + down).min(h);
+                    if tuning.plain && !any_nan(ops, src, rows) {
+                        let both = plain.get_or_insert_with(|| Both::new(src, &plans));
+                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, false)
+                    } else {
+                        let both = with_nan.get_or_insert_with(|| Both::new(src, &plans));
+                        let has_nan = T::HAS_NAN;
+                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, has_nan)
+                    }
+                })
+            },
+        )
+    })
+}
+
+/// Row `y` of an image of any format as f32 (exact): borrowed for grayf32,
+/// converted into `buf` otherwise.
+fn f32_row<'b, 'r: 'b, S: RowOps>(ops: S, img: AnyImage<'r>, y: usize, buf: &'b mut [f32]) -> &'b [f32] {
+    match img {
+        AnyImage::GrayF32(v) => v.row(y),
+        AnyImage::Gray8(v) => {
+            ops.widen(v.row(y), buf);
+            buf
+        }
+        AnyImage::Gray16(v) => {
+            ops.widen(v.row(y), buf);
+            buf
+        }
     }
 }
 
-/// The van Herk / Gil-Werman running extremum: `out[x] = O(out[x], O over
-/// line[x + a .. x + a + k])`, in three combines per pixel.
-///
-/// The line is copied into `padded[i] = line[i + a]` (identity outside),
-/// which is cut into blocks of `k`; `prefix` holds the running extremum from
-/// each block start and `suffix` the one to each block end, so every window
-/// `padded[x .. x + k]` is `O(suffix[x], prefix[x + k - 1])`.
-fn van_herk<T: MorphPixel, O: Extremum>(line: &[T], a: isize, k: usize, out: &mut [T], s: &mut Scratch<T>) {
-    let n = line.len();
-    let len = n + k - 1;
-    s.padded.clear();
-    s.padded.resize(len, O::identity());
-    // padded[i] = line[i + a] for 0 <= i + a < n.
-    let first = (-a).max(0) as usize; // first padded index inside the line
-    let src_start = a.max(0) as usize; // line index it holds
-    let count = n.saturating_sub(src_start).min(len.saturating_sub(first));
-    if count > 0 {
-        s.padded[first..first + count].copy_from_slice(&line[src_start..src_start + count]);
-    }
+fn check_any_size(img: &AnyImage<'_>, dst: &ImageMut<'_, f32>) {
+    assert_eq!(
+        (img.width(), img.height()),
+        (dst.width(), dst.height()),
+        "input and output sizes differ"
+    );
+}
 
-    s.prefix.clear();
-    s.prefix.extend_from_slice(&s.padded);
-    for block in s.prefix.chunks_mut(k) {
-        for i in 1..block.len() {
-            block[i] = O::combine(block[i - 1], block[i]);
-        }
+/// `½(d − e)` (no `x`) or `½(d + e) − x` from precomputed images.
+fn from_pair<D: Driver>(
+    driver: &D,
+    x: Option<AnyImage<'_>>,
+    d: AnyImage<'_>,
+    e: AnyImage<'_>,
+    dst: &mut ImageMut<'_, f32>,
+    tuning: Tuning,
+) -> Result<(), OpError> {
+    for img in x.iter().chain([&d, &e]) {
+        check_any_size(img, dst);
     }
-    s.suffix.clear();
-    s.suffix.extend_from_slice(&s.padded);
-    for block in s.suffix.chunks_mut(k) {
-        for i in (0..block.len() - 1).rev() {
-            block[i] = O::combine(block[i], block[i + 1]);
-        }
-    }
-    let ends = &s.prefix[k - 1..];
-    for ((o, &left), &right) in out.iter_mut().zip(&s.suffix[..n]).zip(ends) {
-        *o = O::combine(*o, O::combine(left, right));
-    }
+    let (w, h) = (dst.width(), dst.height());
+    let stream = tuning.streams::<f32>(w, h);
+    let band_rows = tuning.band_rows.unwrap_or(MAP_BAND_ROWS);
+    for_bands(driver, dst, band_rows, |y0, band| {
+        let (mut bx, mut bd, mut be) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
+        let mut sink = RowSink::new(stream, w);
+        on_isa!(tuning.isa, ops => {
+            sink.rows(band, |i, out| {
+                let y = y0 + i;
+                let dr = f32_row(ops, d, y, &mut bd);
+                let er = f32_row(ops, e, y, &mut be);
+                match x {
+                    None => ops.gradient(dr, er, out),
+                    Some(x) => ops.laplacian(f32_row(ops, x, y, &mut bx), dr, er, out),
+                }
+            })
+        })
+    })
+}
+
+/// Gradient (Eq. 4) `½(d − e)` in f32 from a precomputed dilation `d` and
+/// erosion `e` of any formats (same size as `dst`).
+pub fn gradient_from<D: Driver>(
+    driver: &D,
+    dilation: AnyImage<'_>,
+    erosion: AnyImage<'_>,
+    dst: &mut ImageMut<'_, f32>,
+) -> Result<(), OpError> {
+    from_pair(driver, None, dilation, erosion, dst, Tuning::default())
+}
+
+/// Laplacian (Eq. 5) `½(d + e) − x` in f32 from the image `x` and a
+/// precomputed dilation `d` and erosion `e`, of any formats (same size as
+/// `dst`).
+pub fn laplacian_from<D: Driver>(
+    driver: &D,
+    image: AnyImage<'_>,
+    dilation: AnyImage<'_>,
+    erosion: AnyImage<'_>,
+    dst: &mut ImageMut<'_, f32>,
+) -> Result<(), OpError> {
+    from_pair(driver, Some(image), dilation, erosion, dst, Tuning::default())
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    /// Brute force straight from the definitions: erosion min over
-    /// `X(p + b)`, dilation max over `X(p − b)`, outside ignored.
-    pub(crate) fn reference<T: MorphPixel>(
-        src: &Image<T>,
-        se: &StructuringElement,
-        erosion: bool,
-    ) -> Image<T> {
-        let offsets = se.offsets();
-        let (w, h) = (src.width() as isize, src.height() as isize);
-        Image::from_fn(src.width(), src.height(), |x, y| {
-            let mut acc = if erosion { T::TOP } else { T::BOTTOM };
-            for &(dx, dy) in &offsets {
-                let (sx, sy) = if erosion {
-                    (x as isize + dx, y as isize + dy)
-                } else {
-                    (x as isize - dx, y as isize - dy)
-                };
-                if sx >= 0 && sy >= 0 && sx < w && sy < h {
-                    let v = src.get(sx as usize, sy as usize);
-                    acc = if erosion { acc.min_px(v) } else { acc.max_px(v) };
-                }
-            }
-            acc
-        })
-    }
-
-    /// Runs a kernel into a padded buffer (stride > width), so the kernels
-    /// are checked against strided output too.
-    fn run_kernel<T: MorphPixel>(src: &Image<T>, se: &StructuringElement, erosion: bool) -> Image<T> {
-        let (w, h) = (src.width(), src.height());
-        let stride = w + 3;
-        let mut buf = vec![T::default(); stride * h];
-        let mut dst = ImageMut::from_slice(&mut buf, w, h, stride);
-        if erosion {
-            erode(&Sequential, src.view(), se, &mut dst).unwrap();
-        } else {
-            dilate(&Sequential, src.view(), se, &mut dst).unwrap();
-        }
-        dst.as_view().to_image()
-    }
-
-    fn se(text: &str) -> StructuringElement {
-        StructuringElement::parse(&text.into()).unwrap()
-    }
-
-    fn ramp(w: usize, h: usize) -> Image<u8> {
-        Image::from_fn(w, h, |x, y| ((x * 37 + y * 101) % 251) as u8)
-    }
-
-    #[test]
-    fn plan_decomposes_rows_into_runs() {
-        assert_eq!(Plan::new(&se("rect:5x3")), Plan::Rect { rx: 2, ry: 1 });
-        let Plan::Rows(rows) = Plan::new(&se("cross:3")) else {
-            panic!("a cross is not a rectangle")
-        };
-        assert_eq!(
-            rows,
-            vec![
-                SeRow {
-                    dy: -1,
-                    runs: vec![(0, 0)]
-                },
-                SeRow {
-                    dy: 0,
-                    runs: vec![(-1, 1)]
-                },
-                SeRow {
-                    dy: 1,
-                    runs: vec![(0, 0)]
-                },
-            ]
-        );
-        let m = StructuringElement::from_mask(5, 1, vec![true, true, false, true, true]).unwrap();
-        let Plan::Rows(rows) = Plan::new(&m) else { panic!() };
-        assert_eq!(rows[0].runs, vec![(-2, -1), (1, 2)]);
-    }
-
-    #[test]
-    fn van_herk_matches_direct_windows() {
-        let line: Vec<u8> = (0..23).map(|i| ((i * 53) % 97) as u8).collect();
-        for a in -30..10isize {
-            for k in 1..30usize {
-                let mut out = vec![u8::MAX; line.len()];
-                van_herk::<u8, Min>(&line, a, k, &mut out, &mut Scratch::default());
-                for (x, &o) in out.iter().enumerate() {
-                    let lo = (x as isize + a).max(0);
-                    let hi = (x as isize + a + k as isize - 1).min(line.len() as isize - 1);
-                    let expect = (lo..=hi).map(|i| line[i as usize]).min().unwrap_or(u8::MAX);
-                    assert_eq!(o, expect, "a={a} k={k} x={x}");
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn named_shapes_match_the_reference() {
-        let img = ramp(17, 13);
-        for text in [
-            "square:1", "square:3", "square:5", "rect:7x3", "rect:1x9", "cross:5", "disk:3", "disk:6",
-        ] {
-            let s = se(text);
-            for erosion in [true, false] {
-                assert_eq!(
-                    run_kernel(&img, &s, erosion),
-                    reference(&img, &s, erosion),
-                    "{text} {erosion}"
-                );
-            }
-        }
-    }
-
-    #[test]
-    fn se_larger_than_the_image() {
-        let img = ramp(3, 2);
-        let min = *img.pixels().iter().min().unwrap();
-        let max = *img.pixels().iter().max().unwrap();
-        let s = se("square:101");
-        assert!(run_kernel(&img, &s, true).pixels().iter().all(|&p| p == min));
-        assert!(run_kernel(&img, &s, false).pixels().iter().all(|&p| p == max));
-        let d = se("disk:40");
-        assert_eq!(run_kernel(&img, &d, true), reference(&img, &d, true));
-    }
-
-    #[test]
-    fn asymmetric_matrix_dilation_uses_the_reflected_se() {
-        // B = { (1, 0) }: erosion shifts left, dilation shifts right.
-        let b = StructuringElement::from_mask(3, 1, vec![false, false, true]).unwrap();
-        let img = Image::from_vec(4, 1, vec![10u8, 20, 30, 40]);
-        assert_eq!(run_kernel(&img, &b, true).pixels(), &[20, 30, 40, 255]);
-        assert_eq!(run_kernel(&img, &b, false).pixels(), &[0, 10, 20, 30]);
-    }
-
-    #[test]
-    fn f32_nan_does_not_panic() {
-        let img = Image::from_vec(3, 1, vec![1.0f32, f32::NAN, 3.0]);
-        let out = run_kernel(&img, &se("square:3"), true);
-        assert_eq!(out.pixels(), &[1.0, 1.0, 3.0]);
-        let out = run_kernel(&img, &se("disk:2"), false);
-        assert_eq!(out.pixels(), &[3.0, 3.0, 3.0]);
-    }
-
-    fn arb_se() -> impl Strategy<Value = StructuringElement> {
-        prop_oneof![
-            (0usize..5, 0usize..5).prop_map(|(a, b)| StructuringElement::rect(2 * a + 1, 2 * b + 1).unwrap()),
-            (0usize..4).prop_map(|n| StructuringElement::cross(2 * n + 1).unwrap()),
-            (0usize..6).prop_map(|r| StructuringElement::disk(r).unwrap()),
-            (0usize..5, 0usize..5)
-                .prop_flat_map(|(a, b)| {
-                    let (w, h) = (2 * a + 1, 2 * b + 1);
-                    (
-                        Just(w),
-                        Just(h),
-                        proptest::collection::vec(proptest::bool::weighted(0.6), w * h),
-                    )
-                })
-                .prop_filter_map("matrix needs a 1", |(w, h, mut m)| {
-                    if !m.iter().any(|&b| b) {
-                        m[0] = true;
-                    }
-                    StructuringElement::from_mask(w, h, m).ok()
-                }),
-        ]
-    }
-
-    fn arb_size() -> impl Strategy<Value = (usize, usize)> {
-        prop_oneof![
-            Just((1, 1)),
-            (1usize..20).prop_map(|n| (1, n)),
-            (1usize..20).prop_map(|n| (n, 1)),
-            (1usize..24, 1usize..24)
-        ]
-    }
-
-    fn arb_u8_image() -> impl Strategy<Value = Image<u8>> {
-        arb_size().prop_flat_map(|(w, h)| {
-            proptest::collection::vec(any::<u8>(), w * h).prop_map(move |d| Image::from_vec(w, h, d))
-        })
-    }
-
-    fn invert(img: &Image<u8>) -> Image<u8> {
-        Image::from_vec(
-            img.width(),
-            img.height(),
-            img.pixels().iter().map(|&p| 255 - p).collect(),
-        )
-    }
-
-    proptest! {
-        #[test]
-        fn u8_matches_reference(img in arb_u8_image(), s in arb_se()) {
-            prop_assert_eq!(run_kernel(&img, &s, true), reference(&img, &s, true));
-            prop_assert_eq!(run_kernel(&img, &s, false), reference(&img, &s, false));
-        }
-
-        #[test]
-        fn u16_matches_reference(
-            (w, h, data) in arb_size().prop_flat_map(|(w, h)| (Just(w), Just(h), proptest::collection::vec(any::<u16>(), w * h))),
-            s in arb_se(),
-        ) {
-            let img = Image::from_vec(w, h, data);
-            prop_assert_eq!(run_kernel(&img, &s, true), reference(&img, &s, true));
-            prop_assert_eq!(run_kernel(&img, &s, false), reference(&img, &s, false));
-        }
-
-        #[test]
-        fn f32_matches_reference(
-            (w, h, data) in arb_size().prop_flat_map(|(w, h)| (Just(w), Just(h), proptest::collection::vec(-1e6f32..1e6, w * h))),
-            s in arb_se(),
-        ) {
-            let img = Image::from_vec(w, h, data);
-            prop_assert_eq!(run_kernel(&img, &s, true), reference(&img, &s, true));
-            prop_assert_eq!(run_kernel(&img, &s, false), reference(&img, &s, false));
-        }
-
-        #[test]
-        fn erosion_and_dilation_are_dual(img in arb_u8_image(), s in arb_se()) {
-            let s = if s.is_symmetric() { s } else { StructuringElement::disk(1).unwrap() };
-            let dual = invert(&run_kernel(&invert(&img), &s, false));
-            prop_assert_eq!(run_kernel(&img, &s, true), dual);
-        }
-
-        #[test]
-        fn opening_below_and_closing_above(img in arb_u8_image(), s in arb_se()) {
-            let opening = run_kernel(&run_kernel(&img, &s, true), &s, false);
-            let closing = run_kernel(&run_kernel(&img, &s, false), &s, true);
-            for ((&o, &x), &c) in opening.pixels().iter().zip(img.pixels()).zip(closing.pixels()) {
-                prop_assert!(o <= x && x <= c, "opening {} <= x {} <= closing {}", o, x, c);
-            }
-        }
-    }
-}
+mod tests;

@@ -2,8 +2,9 @@
 //!
 //! The morphology plugin: flat grey-level `erode` and `dilate` by a
 //! structuring element (SE), the two basic operations of the paper (Eq. 1
-//! and Eq. 2) from which the gradient, the Laplacian, openings, closings and
-//! the land map are built.
+//! and Eq. 2), and what the paper builds from them: `opening`, `closing`,
+//! the top-hats `tophat` and `blackhat`, the morphological `gradient`
+//! (Eq. 4) and `laplacian` (Eq. 5).
 //!
 //! This file is only the operator glue (schemas, parameters, formats); the
 //! kernels live in [`kernels`] so that a performance pass can replace them
@@ -14,7 +15,11 @@
 //!   SEs): `ε_B(X)(p) = min_{b ∈ B} X(p + b)`;
 //! * dilation, Eq. 2 (`δ_B(X) = { x + b : x ∈ X, b ∈ B } = ⋃_{b∈B} (X + b)`
 //!   for sets): `δ_B(X)(p) = max_{b ∈ B} X(p − b)`, i.e. a window maximum
-//!   over the reflected SE `B̌ = { −b : b ∈ B }`.
+//!   over the reflected SE `B̌ = { −b : b ∈ B }`;
+//! * opening `δ_B(ε_B(X))`, closing `ε_B(δ_B(X))`, white top-hat
+//!   `X − opening`, black top-hat `closing − X`;
+//! * gradient `ρ_B(X) = ½(δ_B(X) − ε_B(X))`, Laplacian
+//!   `Λ_B(X) = ½(δ_B(X) + ε_B(X)) − X`, both in f32.
 //!
 //! The paper uses symmetric SEs, for which both reduce to the familiar
 //! window minimum / maximum over `p + b`; the reflection matters only for
@@ -23,8 +28,11 @@
 //! ignored (erosion treats them as +∞, dilation as −∞), as SPEC.md fixes;
 //! for rectangles this equals OpenCV's default border and scipy.ndimage's
 //! `reflect` mode bit for bit.
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
+// The only `unsafe` (in `kernels::simd`): calling the AVX2 builds of the row
+// loops after detecting AVX2, and non-temporal stores of large outputs.
+#[allow(unsafe_code)]
 pub mod kernels;
 
 #[cfg(test)]
@@ -43,34 +51,49 @@ const BORDER_TEXT: &str = "Pixels outside the image are ignored (as if +inf for 
      dilation), which for square and rectangular SEs equals OpenCV's default border and \
      scipy.ndimage's `reflect` mode exactly. A pixel whose window contains no image pixel (possible \
      only with a matrix SE that does not cover its origin) gets the identity value: the format's \
-     maximum (+inf for grayf32) for erosion, its minimum (-inf) for dilation. The output has the \
-     format and size of the input; results are exact and independent of the thread count. For \
-     grayf32, NaN pixels are skipped (a window of only NaN gives NaN).";
+     maximum (+inf for grayf32) for erosion, its minimum (-inf) for dilation. Results are exact and \
+     independent of the thread count. For grayf32, NaN pixels are ignored like pixels outside the \
+     image, so a window holding only NaN also gets the identity value.";
 
-/// The schema shared by both operators.
+fn se_param() -> ParamSpec {
+    ParamSpec::structuring_element("se")
+        .default("square:3")
+        .doc(SE_DOC)
+}
+
+/// The schema of the operators whose output has the input's format.
 fn schema(name: &str, summary: &str, formula: &str) -> OpSchema {
     OpSchema::new(name, summary)
-        .description(&format!("{formula}\n\n{BORDER_TEXT}"))
+        .description(&format!(
+            "{formula}\n\n{BORDER_TEXT} The output has the format and size of the input."
+        ))
         .input(PortSpec::image("image", &PixelFormat::ALL).doc("Image to process (gray8, gray16 or grayf32)"))
         .output(
             PortSpec::image("image", &PixelFormat::ALL)
                 .same_format_as("image")
                 .doc("Result, in the input's format and size"),
         )
-        .param(
-            ParamSpec::structuring_element("se")
-                .default("square:3")
-                .doc(SE_DOC),
-        )
+        .param(se_param())
+}
+
+/// The operators whose output has the input's format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SameFormatOp {
+    Erode,
+    Dilate,
+    Opening,
+    Closing,
+    TopHat,
+    BlackHat,
 }
 
 /// Reads the input and the SE, allocates the output and runs the kernel.
-fn run_morph(ctx: &RunContext<'_>, erosion: bool) -> Result<(), OpError> {
+fn run_same_format(ctx: &RunContext<'_>, op: SameFormatOp) -> Result<(), OpError> {
     let se = ctx.structuring_element("se")?;
     match ctx.image("image")? {
-        AnyImage::Gray8(src) => apply(ctx, src, &se, erosion),
-        AnyImage::Gray16(src) => apply(ctx, src, &se, erosion),
-        AnyImage::GrayF32(src) => apply(ctx, src, &se, erosion),
+        AnyImage::Gray8(src) => apply(ctx, src, &se, op),
+        AnyImage::Gray16(src) => apply(ctx, src, &se, op),
+        AnyImage::GrayF32(src) => apply(ctx, src, &se, op),
     }
 }
 
@@ -78,14 +101,18 @@ fn apply<T: MorphPixel>(
     ctx: &RunContext<'_>,
     src: ImageView<'_, T>,
     se: &StructuringElement,
-    erosion: bool,
+    op: SameFormatOp,
 ) -> Result<(), OpError> {
     let mut out = ctx.alloc::<T>("image", src.width(), src.height())?;
-    if erosion {
-        kernels::erode(ctx, src, se, &mut out)
-    } else {
-        kernels::dilate(ctx, src, se, &mut out)
-    }
+    let kernel = match op {
+        SameFormatOp::Erode => kernels::erode,
+        SameFormatOp::Dilate => kernels::dilate,
+        SameFormatOp::Opening => kernels::opening,
+        SameFormatOp::Closing => kernels::closing,
+        SameFormatOp::TopHat => kernels::tophat,
+        SameFormatOp::BlackHat => kernels::blackhat,
+    };
+    kernel(ctx, src, se, &mut out)
 }
 
 /// `erode`: `ε_B(X)(p) = min_{b ∈ B} X(p + b)` (paper, Eq. 1).
@@ -105,7 +132,7 @@ impl Operator for Erode {
     }
 
     fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_morph(ctx, true)
+        run_same_format(ctx, SameFormatOp::Erode)
     }
 }
 
@@ -128,35 +155,510 @@ impl Operator for Dilate {
     }
 
     fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_morph(ctx, false)
+        run_same_format(ctx, SameFormatOp::Dilate)
+    }
+}
+
+/// `opening`: `δ_B(ε_B(X))`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Opening;
+
+impl Operator for Opening {
+    fn schema(&self) -> OpSchema {
+        schema(
+            "opening",
+            "Morphological opening: dilation of the erosion by the same SE",
+            "Opening of X by B: gamma_B(X) = delta_B(eps_B(X)), the dilation of the erosion (paper, \
+             Section 2). Removes bright details into which B does not fit and keeps the rest; \
+             opening <= X, and opening twice changes nothing (idempotent).",
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        run_same_format(ctx, SameFormatOp::Opening)
+    }
+}
+
+/// `closing`: `ε_B(δ_B(X))`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Closing;
+
+impl Operator for Closing {
+    fn schema(&self) -> OpSchema {
+        schema(
+            "closing",
+            "Morphological closing: erosion of the dilation by the same SE",
+            "Closing of X by B: phi_B(X) = eps_B(delta_B(X)), the erosion of the dilation (paper, \
+             Section 2; the dual of opening). Fills dark details into which B does not fit; \
+             closing >= X, and closing twice changes nothing (idempotent).",
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        run_same_format(ctx, SameFormatOp::Closing)
+    }
+}
+
+/// `tophat`: `X − opening` (white top-hat).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TopHat;
+
+impl Operator for TopHat {
+    fn schema(&self) -> OpSchema {
+        schema(
+            "tophat",
+            "White top-hat: the image minus its opening (bright details smaller than the SE)",
+            "White top-hat of X by B: X - gamma_B(X), with gamma_B the opening. Keeps the bright \
+             details into which B does not fit, on a zero background. The opening lies below X, so \
+             the difference is never negative: on gray8 and gray16 it is exact, with no saturation \
+             or wrap-around.",
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        run_same_format(ctx, SameFormatOp::TopHat)
+    }
+}
+
+/// `blackhat`: `closing − X` (black top-hat).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BlackHat;
+
+impl Operator for BlackHat {
+    fn schema(&self) -> OpSchema {
+        schema(
+            "blackhat",
+            "Black top-hat: the closing minus the image (dark details smaller than the SE)",
+            "Black top-hat of X by B: phi_B(X) - X, with phi_B the closing. Keeps the dark details \
+             into which B does not fit, as positive values on a zero background. The closing lies \
+             above X, so the difference is never negative: on gray8 and gray16 it is exact, with \
+             no saturation or wrap-around.",
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        run_same_format(ctx, SameFormatOp::BlackHat)
+    }
+}
+
+const SHARED_TEXT: &str = "When both `dilation` and `erosion` are connected (the MGT flow computes \
+     them once and shares them with `gradient` and `laplacian`, as the paper does), the result is \
+     computed from them and `se` is not used; they may have any formats, are converted to f32 \
+     exactly, and must have the same size (and that of `image`, when connected). Connecting only \
+     one of the two is an error. Otherwise the erosion and dilation of `image` by `se` are \
+     computed here, together in one pass, and never stored. Output grayf32, computed in f32 as \
+     written; on gray8 and gray16 inputs every step is exact.";
+
+fn gradient_laplacian_ports(schema: OpSchema, image_optional: bool) -> OpSchema {
+    let image = PortSpec::image("image", &PixelFormat::ALL);
+    let image = if image_optional {
+        image.optional().doc(
+            "Image X (gray8, gray16 or grayf32); used, with `se`, when `dilation` and `erosion` \
+             are not connected",
+        )
+    } else {
+        image.doc("Image X (gray8, gray16 or grayf32)")
+    };
+    schema
+        .input(image)
+        .input(
+            PortSpec::image("dilation", &PixelFormat::ALL)
+                .optional()
+                .doc("Precomputed dilation delta_B(X), any format; connect together with `erosion`"),
+        )
+        .input(
+            PortSpec::image("erosion", &PixelFormat::ALL)
+                .optional()
+                .doc("Precomputed erosion eps_B(X), any format; connect together with `dilation`"),
+        )
+        .param(
+            ParamSpec::structuring_element("se")
+                .default("square:3")
+                .doc(&format!(
+                    "{SE_DOC}; used only when erosion and dilation are computed from `image`"
+                )),
+        )
+}
+
+/// The precomputed `(dilation, erosion)` pair, if both are connected.
+fn shared_pair<'a>(ctx: &RunContext<'a>) -> Result<Option<(AnyImage<'a>, AnyImage<'a>)>, OpError> {
+    match (ctx.has_input("dilation"), ctx.has_input("erosion")) {
+        (true, true) => {
+            let (d, e) = (ctx.image("dilation")?, ctx.image("erosion")?);
+            same_size(&[("dilation", &d), ("erosion", &e)])?;
+            Ok(Some((d, e)))
+        }
+        (false, false) => Ok(None),
+        (true, false) | (false, true) => Err(OpError::invalid_input(
+            "connect both `dilation` and `erosion` (computed once and shared), or neither (they are \
+             then computed from `image` with `se`)",
+        )),
+    }
+}
+
+/// An error unless every image has the size of the first.
+fn same_size(images: &[(&str, &AnyImage<'_>)]) -> Result<(), OpError> {
+    let Some(((first, img), rest)) = images.split_first() else {
+        return Ok(());
+    };
+    let size = (img.width(), img.height());
+    for (name, other) in rest {
+        if (other.width(), other.height()) != size {
+            return Err(OpError::invalid_input(format!(
+                "`{name}` is {}x{} but `{first}` is {}x{}: all inputs must have the same size",
+                other.width(),
+                other.height(),
+                size.0,
+                size.1
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// `gradient`: `ρ_B(X) = ½(δ_B(X) − ε_B(X))` (paper, Eq. 4), f32.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Gradient;
+
+impl Operator for Gradient {
+    fn schema(&self) -> OpSchema {
+        let schema = OpSchema::new(
+            "gradient",
+            "Morphological gradient rho = (dilation - erosion) / 2, as grayf32 (paper, Eq. 4)",
+        )
+        .description(&format!(
+            "Morphological gradient of X by B (paper, Eq. 4): rho_B(X) = 0.5 * (delta_B(X) - \
+             eps_B(X)), computed in f32 as 0.5 * (d - e). Large on edges, 0 on flat regions; never \
+             negative for an SE that covers its origin (every named shape).\n\n{SHARED_TEXT}\n\n\
+             {BORDER_TEXT}"
+        ))
+        .output(
+            PortSpec::image("image", &[PixelFormat::GrayF32])
+                .doc("The gradient rho (grayf32), the size of the inputs"),
+        );
+        gradient_laplacian_ports(schema, true)
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let image = if ctx.has_input("image") {
+            Some(ctx.image("image")?)
+        } else {
+            None
+        };
+        if let Some((d, e)) = shared_pair(ctx)? {
+            if let Some(x) = &image {
+                same_size(&[("dilation", &d), ("image", x)])?;
+            }
+            let mut out = ctx.alloc::<f32>("image", d.width(), d.height())?;
+            return kernels::gradient_from(ctx, d, e, &mut out);
+        }
+        let Some(image) = image else {
+            return Err(OpError::invalid_input(
+                "connect `image` (the gradient is computed from it with `se`), or both `dilation` \
+                 and `erosion`",
+            ));
+        };
+        let se = ctx.structuring_element("se")?;
+        let mut out = ctx.alloc::<f32>("image", image.width(), image.height())?;
+        match image {
+            AnyImage::Gray8(src) => kernels::gradient(ctx, src, &se, &mut out),
+            AnyImage::Gray16(src) => kernels::gradient(ctx, src, &se, &mut out),
+            AnyImage::GrayF32(src) => kernels::gradient(ctx, src, &se, &mut out),
+        }
+    }
+}
+
+/// `laplacian`: `Λ_B(X) = ½(δ_B(X) + ε_B(X)) − X` (paper, Eq. 5), f32.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Laplacian;
+
+impl Operator for Laplacian {
+    fn schema(&self) -> OpSchema {
+        let schema = OpSchema::new(
+            "laplacian",
+            "Morphological Laplacian (dilation + erosion) / 2 - image, as grayf32 (paper, Eq. 5)",
+        )
+        .description(&format!(
+            "Morphological Laplacian of X by B (paper, Eq. 5): Lambda_B(X) = 0.5 * (delta_B(X) + \
+             eps_B(X)) - X, computed in f32 as 0.5 * (d + e) - x. Its sign tells the two sides of \
+             an edge apart: >= 0 on the dark side, < 0 on the bright side (the symbol map, Eq. 6). \
+             `image` is always required.\n\n{SHARED_TEXT}\n\n{BORDER_TEXT}"
+        ))
+        .output(
+            PortSpec::image("image", &[PixelFormat::GrayF32])
+                .doc("The Laplacian Lambda (grayf32), the size of `image`"),
+        );
+        gradient_laplacian_ports(schema, false)
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let image = ctx.image("image")?;
+        if let Some((d, e)) = shared_pair(ctx)? {
+            same_size(&[("image", &image), ("dilation", &d)])?;
+            let mut out = ctx.alloc::<f32>("image", image.width(), image.height())?;
+            return kernels::laplacian_from(ctx, image, d, e, &mut out);
+        }
+        let se = ctx.structuring_element("se")?;
+        let mut out = ctx.alloc::<f32>("image", image.width(), image.height())?;
+        match image {
+            AnyImage::Gray8(src) => kernels::laplacian(ctx, src, &se, &mut out),
+            AnyImage::Gray16(src) => kernels::laplacian(ctx, src, &se, &mut out),
+            AnyImage::GrayF32(src) => kernels::laplacian(ctx, src, &se, &mut out),
+        }
     }
 }
 
 mmpipe_plugin_api::export_plugin! {
     name: "morphology",
     version: env!("CARGO_PKG_VERSION"),
-    operators: [Erode, Dilate],
+    operators: [Erode, Dilate, Opening, Closing, TopHat, BlackHat, Gradient, Laplacian],
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use mmpipe_plugin_api::testing::{self, TestInput};
-    use mmpipe_plugin_api::{ErrorKind, Image, OwnedImage, Value};
+    use mmpipe_plugin_api::{ErrorKind, Image, OwnedImage, PortKind, Value};
 
     fn run(op: &dyn Operator, input: OwnedImage, params: &[(&str, Value)]) -> Result<OwnedImage, OpError> {
         let out = testing::run(op, &[("image", TestInput::Image(input))], params)?;
         Ok(out.image("image").clone())
     }
 
+    fn all_ops() -> Vec<Box<dyn Operator>> {
+        vec![
+            Box::new(Erode),
+            Box::new(Dilate),
+            Box::new(Opening),
+            Box::new(Closing),
+            Box::new(TopHat),
+            Box::new(BlackHat),
+            Box::new(Gradient),
+            Box::new(Laplacian),
+        ]
+    }
+
     #[test]
     fn schemas_are_documented() {
-        for s in [Erode.schema(), Dilate.schema()] {
-            assert!(!s.description.is_empty());
-            assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
-            assert!(s.params.iter().all(|p| !p.doc.is_empty()));
+        let mut names = Vec::new();
+        for op in all_ops() {
+            let s = op.schema();
+            names.push(s.name.clone());
+            assert!(!s.summary.is_empty() && !s.description.is_empty(), "{}", s.name);
+            assert!(
+                s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()),
+                "{}",
+                s.name
+            );
+            assert!(s.params.iter().all(|p| !p.doc.is_empty()), "{}", s.name);
             assert_eq!(s.find_param("se").unwrap().default, Some(Value::from("square:3")));
-            assert_eq!(s.outputs[0].same_format_as.as_deref(), Some("image"));
+            if matches!(s.name.as_str(), "gradient" | "laplacian") {
+                let PortKind::Image(formats) = &s.outputs[0].kind else {
+                    panic!()
+                };
+                assert_eq!(formats, &[PixelFormat::GrayF32]);
+                assert_eq!(s.outputs[0].same_format_as, None);
+                let optional: Vec<bool> = s.inputs.iter().map(|p| p.optional).collect();
+                let image_optional = s.name == "gradient";
+                assert_eq!(optional, [image_optional, true, true], "{}", s.name);
+            } else {
+                assert_eq!(s.outputs[0].same_format_as.as_deref(), Some("image"));
+            }
+        }
+        assert_eq!(
+            names,
+            [
+                "erode",
+                "dilate",
+                "opening",
+                "closing",
+                "tophat",
+                "blackhat",
+                "gradient",
+                "laplacian"
+            ]
+        );
+    }
+
+    fn run_ports(op: &dyn Operator, inputs: Vec<(&str, OwnedImage)>) -> Result<OwnedImage, OpError> {
+        let inputs: Vec<(&str, TestInput)> = inputs
+            .into_iter()
+            .map(|(p, i)| (p, TestInput::Image(i)))
+            .collect();
+        let out = testing::run(op, &inputs, &[])?;
+        Ok(out.image("image").clone())
+    }
+
+    fn f32_pixels(img: &OwnedImage) -> Vec<u32> {
+        img.as_grayf32()
+            .unwrap()
+            .pixels()
+            .iter()
+            .map(|p| p.to_bits())
+            .collect()
+    }
+
+    #[test]
+    fn gradient_and_laplacian_from_shared_inputs() {
+        let x = Image::from_fn(9, 7, |x, y| ((x * 31 + y * 57) % 200) as u8);
+        let d = run(&Dilate, x.clone().into(), &[]).unwrap();
+        let e = run(&Erode, x.clone().into(), &[]).unwrap();
+        for op in [&Gradient as &dyn Operator, &Laplacian] {
+            let direct = run_ports(op, vec![("image", x.clone().into())]).unwrap();
+            let shared = run_ports(
+                op,
+                vec![
+                    ("image", x.clone().into()),
+                    ("dilation", d.clone()),
+                    ("erosion", e.clone()),
+                ],
+            )
+            .unwrap();
+            assert_eq!(f32_pixels(&direct), f32_pixels(&shared));
+        }
+        // The gradient needs no image when both are connected, and takes
+        // mixed formats.
+        let d16 = OwnedImage::Gray16(Image::from_vec(
+            9,
+            7,
+            d.as_gray8()
+                .unwrap()
+                .pixels()
+                .iter()
+                .map(|&p| u16::from(p))
+                .collect(),
+        ));
+        let only = run_ports(&Gradient, vec![("dilation", d16), ("erosion", e.clone())]).unwrap();
+        let direct = run_ports(&Gradient, vec![("image", x.clone().into())]).unwrap();
+        assert_eq!(f32_pixels(&only), f32_pixels(&direct));
+        let rho = direct.as_grayf32().unwrap();
+        let (dv, ev) = (d.as_gray8().unwrap(), e.as_gray8().unwrap());
+        assert_eq!(
+            rho.get(4, 3),
+            0.5 * (f32::from(dv.get(4, 3)) - f32::from(ev.get(4, 3)))
+        );
+    }
+
+    mod shared_ports {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(48))]
+
+            /// Through the ABI: gradient and Laplacian from the shared
+            /// `dilation` / `erosion` ports (made by this plugin's
+            /// operators) equal those computed from `image`.
+            #[test]
+            fn equal_computing_from_the_image(
+                (w, h, data) in (1usize..24, 1usize..24)
+                    .prop_flat_map(|(w, h)| (Just(w), Just(h), proptest::collection::vec(any::<u8>(), w * h))),
+                se in prop_oneof![
+                    Just("square:3"), Just("square:7"), Just("rect:5x1"), Just("cross:5"), Just("disk:2")
+                ],
+                as_f32 in any::<bool>(),
+            ) {
+                let img = Image::from_vec(w, h, data);
+                let x: OwnedImage = if as_f32 {
+                    let f = img.pixels().iter().map(|&p| f32::from(p) * 0.75 - 3.0).collect();
+                    Image::from_vec(w, h, f).into()
+                } else {
+                    img.into()
+                };
+                let params = [("se", Value::from(se))];
+                let d = run(&Dilate, x.clone(), &params).unwrap();
+                let e = run(&Erode, x.clone(), &params).unwrap();
+                for op in [&Gradient as &dyn Operator, &Laplacian] {
+                    let inputs = |shared: bool| {
+                        let mut v = vec![("image", TestInput::Image(x.clone()))];
+                        if shared {
+                            v.push(("dilation", TestInput::Image(d.clone())));
+                            v.push(("erosion", TestInput::Image(e.clone())));
+                        }
+                        v
+                    };
+                    let direct = testing::run(op, &inputs(false), &params).unwrap();
+                    let shared = testing::run(op, &inputs(true), &params).unwrap();
+                    prop_assert_eq!(f32_pixels(direct.image("image")), f32_pixels(shared.image("image")));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gradient_and_laplacian_input_errors() {
+        let x: OwnedImage = Image::from_fn(4, 3, |x, _| x as u8).into();
+        let small: OwnedImage = Image::<u8>::new(3, 3).into();
+        // Nothing to compute from.
+        let err = run_ports(&Gradient, vec![]).unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidInput);
+        assert!(err.message.contains("image"), "{}", err.message);
+        // Only one of the pair.
+        for op in [&Gradient as &dyn Operator, &Laplacian] {
+            let err = run_ports(op, vec![("image", x.clone()), ("dilation", x.clone())]).unwrap_err();
+            assert_eq!(err.kind, ErrorKind::InvalidInput);
+            assert!(err.message.contains("both"), "{}", err.message);
+            let err = run_ports(op, vec![("image", x.clone()), ("erosion", x.clone())]).unwrap_err();
+            assert_eq!(err.kind, ErrorKind::InvalidInput);
+        }
+        // Sizes that differ.
+        let err = run_ports(
+            &Gradient,
+            vec![("dilation", x.clone()), ("erosion", small.clone())],
+        )
+        .unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidInput);
+        assert!(err.message.contains("3x3"), "{}", err.message);
+        let err = run_ports(
+            &Gradient,
+            vec![
+                ("image", small.clone()),
+                ("dilation", x.clone()),
+                ("erosion", x.clone()),
+            ],
+        )
+        .unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidInput);
+        let err = run_ports(
+            &Laplacian,
+            vec![("image", small), ("dilation", x.clone()), ("erosion", x.clone())],
+        )
+        .unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidInput);
+        // The Laplacian always needs the image.
+        let err = run_ports(&Laplacian, vec![("dilation", x.clone()), ("erosion", x)]).unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidInput);
+    }
+
+    #[test]
+    fn opening_family_keeps_the_format() {
+        let g16 = Image::from_fn(8, 6, |x, y| ((x * 4099 + y * 977) % 65536) as u16);
+        for op in [&Opening as &dyn Operator, &Closing, &TopHat, &BlackHat] {
+            let out = run(op, g16.clone().into(), &[("se", "rect:3x5".into())]).unwrap();
+            assert_eq!(out.format(), PixelFormat::Gray16, "{}", op.schema().name);
+        }
+        let f = Image::from_fn(8, 6, |x, y| (x as f32 - 3.5) * (y as f32 + 0.25));
+        let open = run(&Opening, f.clone().into(), &[]).unwrap();
+        let top = run(&TopHat, f.clone().into(), &[]).unwrap();
+        let (open, top) = (open.as_grayf32().unwrap(), top.as_grayf32().unwrap());
+        for ((&x, &o), &t) in f.pixels().iter().zip(open.pixels()).zip(top.pixels()) {
+            assert!(o <= x);
+            assert_eq!(t, x - o);
+        }
+    }
+
+    #[test]
+    fn tophat_removes_the_background() {
+        // A 1-pixel bright line on a staircase with 3-row steps (which a 3x3
+        // opening keeps): the white top-hat keeps only the line.
+        let img = Image::from_fn(9, 9, |x, y| if x == 4 { 250u8 } else { (10 * (y / 3)) as u8 });
+        let top = run(&TopHat, img.clone().into(), &[]).unwrap();
+        let top = top.as_gray8().unwrap();
+        for y in 0..9 {
+            for x in 0..9 {
+                let expect = if x == 4 { 250 - (10 * (y / 3)) as u8 } else { 0 };
+                assert_eq!(top.get(x, y), expect, "({x}, {y})");
+            }
         }
     }
 

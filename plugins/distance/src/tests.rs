@@ -1,0 +1,459 @@
+//! Tests of the kernels against brute force, and of the operators through
+//! the in-process harness.
+
+use crate::kernels::{self, Metric, RowScratch, RowValues};
+use crate::par::{Serial, Threads};
+use crate::{DeltaP, DistanceTransform};
+use mmpipe_plugin_api::testing::{self, TestInput};
+use mmpipe_plugin_api::{ErrorKind, Image, OpSchema, Operator, PortKind, Value};
+use proptest::prelude::*;
+
+/// Brute force: for every pixel, the minimum over all target pixels of the
+/// metric, as an exact integer (squared for Euclidean); `None` = no target.
+fn brute_force(img: &Image<u8>, metric: Metric, to_true: bool) -> Vec<Option<u64>> {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let targets: Vec<(i64, i64)> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| (img.get(x as usize, y as usize) != 0) == to_true)
+        .collect();
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            targets
+                .iter()
+                .map(|&(tx, ty)| {
+                    let (dx, dy) = ((x - tx).abs(), (y - ty).abs());
+                    (match metric {
+                        Metric::Euclidean => dx * dx + dy * dy,
+                        Metric::Chessboard => dx.max(dy),
+                        Metric::Cityblock => dx + dy,
+                    }) as u64
+                })
+                .min()
+        })
+        .collect()
+}
+
+/// What the transform must output for a brute-force value.
+fn expected_f32(v: Option<u64>, metric: Metric) -> f32 {
+    match (v, metric) {
+        (None, _) => f32::INFINITY,
+        (Some(d2), Metric::Euclidean) => (d2 as f64).sqrt() as f32,
+        (Some(d), _) => d as f32,
+    }
+}
+
+/// Brute-force Δp from brute-force distances.
+fn brute_delta_p(a: &Image<u8>, b: &Image<u8>, p: f64, c: f64) -> f64 {
+    let da = brute_force(a, Metric::Euclidean, true);
+    let db = brute_force(b, Metric::Euclidean, true);
+    let w = |d: Option<u64>| d.map_or(c, |d2| (d2 as f64).sqrt().min(c));
+    let sum: f64 = da
+        .iter()
+        .zip(&db)
+        .map(|(&x, &y)| (w(x) - w(y)).abs().powf(p))
+        .sum();
+    (sum / da.len() as f64).powf(1.0 / p)
+}
+
+fn transform(img: &Image<u8>, metric: Metric, to_true: bool, threads: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; img.width() * img.height()];
+    if threads == 1 {
+        kernels::distance_transform(&Serial, img.view(), metric, to_true, &mut out, img.width()).unwrap();
+    } else {
+        kernels::distance_transform(
+            &Threads::new(threads),
+            img.view(),
+            metric,
+            to_true,
+            &mut out,
+            img.width(),
+        )
+        .unwrap();
+    }
+    out
+}
+
+const METRICS: [Metric; 3] = [Metric::Euclidean, Metric::Chessboard, Metric::Cityblock];
+
+fn check_against_brute_force(img: &Image<u8>) -> Result<(), TestCaseError> {
+    for metric in METRICS {
+        for to_true in [true, false] {
+            let expected: Vec<f32> = brute_force(img, metric, to_true)
+                .into_iter()
+                .map(|v| expected_f32(v, metric))
+                .collect();
+            for threads in [1, 3] {
+                let got = transform(img, metric, to_true, threads);
+                prop_assert_eq!(
+                    &got,
+                    &expected,
+                    "{:?}, to_true = {}, {} threads, {}x{}",
+                    metric,
+                    to_true,
+                    threads,
+                    img.width(),
+                    img.height()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A binary image of the given size where each pixel is true with
+/// probability `density` (0 and 1 included: all false, all true).
+fn binary_image(w: std::ops::Range<usize>, h: std::ops::Range<usize>) -> impl Strategy<Value = Image<u8>> {
+    (w, h, prop_oneof![Just(0.0), Just(1.0), 0.0f64..1.0, 0.0f64..0.05]).prop_flat_map(|(w, h, density)| {
+        proptest::collection::vec(proptest::bool::weighted(density.clamp(0.0, 1.0)), w * h).prop_map(
+            move |bits| Image::from_vec(w, h, bits.into_iter().map(|b| if b { 255 } else { 0 }).collect()),
+        )
+    })
+}
+
+/// A sparse image with a few true pixels at arbitrary places: long
+/// distances, so rows fall back from the window path to the envelope scans.
+fn sparse_image(w: std::ops::Range<usize>, h: std::ops::Range<usize>) -> impl Strategy<Value = Image<u8>> {
+    (w, h).prop_flat_map(|(w, h)| {
+        proptest::collection::vec((0..w, 0..h), 0..4).prop_map(move |points| {
+            let mut img = Image::<u8>::new(w, h);
+            for (x, y) in points {
+                img.pixels_mut()[y * w + x] = 255;
+            }
+            img
+        })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn transforms_equal_brute_force_on_small_images(img in binary_image(1..14, 1..14)) {
+        check_against_brute_force(&img)?;
+    }
+
+    #[test]
+    fn transforms_equal_brute_force_on_lines(img in prop_oneof![binary_image(1..2, 1..90), binary_image(1..90, 1..2)]) {
+        check_against_brute_force(&img)?;
+    }
+
+    #[test]
+    fn transforms_equal_brute_force_on_sparse_images(img in sparse_image(1..70, 1..40)) {
+        check_against_brute_force(&img)?;
+    }
+
+    #[test]
+    fn transforms_equal_brute_force_across_bands(img in prop_oneof![sparse_image(1..6, 60..200), binary_image(1..5, 60..200)]) {
+        // Several bands of BAND = 64 rows: the carries between bands are used.
+        check_against_brute_force(&img)?;
+    }
+
+    #[test]
+    fn window_path_equals_envelope_scans(img in prop_oneof![binary_image(20..60, 1..8), sparse_image(20..60, 1..8)]) {
+        for metric in METRICS {
+            let cols = kernels::vertical_pass(&Serial, img.view(), true).unwrap();
+            let mut sc = RowScratch::new(img.width());
+            let mut reference = RowScratch::new(img.width());
+            for y in 0..img.height() {
+                let exact = kernels::row_values_exact(&cols, y, metric, &mut reference).to_vec();
+                let got: Vec<u64> = match kernels::row_values(&cols, y, metric, &mut sc) {
+                    RowValues::Window8(v) => v.iter().map(|&d| u64::from(d)).collect(),
+                    RowValues::Window16(v) => v.iter().map(|&d| d as u64).collect(),
+                    RowValues::Exact(v) => v.to_vec(),
+                };
+                prop_assert_eq!(got, exact, "{:?} row {}", metric, y);
+            }
+        }
+    }
+
+    #[test]
+    fn operator_equals_kernel(img in prop_oneof![binary_image(1..40, 1..80), sparse_image(1..40, 1..80)]) {
+        // The operator writes rows through `par_rows` with per-thread scratch,
+        // the kernel through its own bands: the same values.
+        for (name, metric) in [("euclidean", Metric::Euclidean), ("chessboard", Metric::Chessboard), ("cityblock", Metric::Cityblock)] {
+            for to in ["true", "false"] {
+                let out = testing::run(
+                    &DistanceTransform,
+                    &[("image", TestInput::from(img.clone()))],
+                    &[("metric", name.into()), ("to", to.into())],
+                )
+                .unwrap();
+                let got = out.image("image").as_grayf32().unwrap().pixels().to_vec();
+                prop_assert_eq!(got, transform(&img, metric, to == "true", 2), "{} to {}", name, to);
+            }
+        }
+    }
+
+    #[test]
+    fn delta_p_equals_brute_force(
+        (a, b) in (1usize..12, 1usize..12).prop_flat_map(|(w, h)| (binary_image(w..w + 1, h..h + 1), binary_image(w..w + 1, h..h + 1))),
+        p in prop_oneof![Just(1.0), Just(2.0), 1.0f64..4.0],
+        c in prop_oneof![Just(5.0), Just(2.0), 0.1f64..20.0],
+    ) {
+        let fast = kernels::delta_p(&Serial, a.view(), b.view(), p, c).unwrap();
+        let slow = brute_delta_p(&a, &b, p, c);
+        prop_assert!((fast - slow).abs() <= 1e-12 * slow.max(1.0), "fast {} slow {}", fast, slow);
+        // Properties of a metric, and the range.
+        let swapped = kernels::delta_p(&Serial, b.view(), a.view(), p, c).unwrap();
+        prop_assert!((fast - swapped).abs() <= 1e-12 * fast.max(1.0));
+        prop_assert_eq!(kernels::delta_p(&Serial, a.view(), a.view(), p, c).unwrap(), 0.0);
+        prop_assert!((0.0..=c * (1.0 + 1e-12)).contains(&fast), "{} not in [0, {}]", fast, c);
+        // The same bits whatever the thread count.
+        let threaded = kernels::delta_p(&Threads::new(3), a.view(), b.view(), p, c).unwrap();
+        prop_assert_eq!(fast.to_bits(), threaded.to_bits());
+    }
+
+    #[test]
+    fn delta_p_on_sparse_images_equals_brute_force(
+        (a, b) in (20usize..50, 1usize..30).prop_flat_map(|(w, h)| (sparse_image(w..w + 1, h..h + 1), sparse_image(w..w + 1, h..h + 1))),
+        c in prop_oneof![Just(5.0), 10.0f64..40.0],
+    ) {
+        let fast = kernels::delta_p(&Serial, a.view(), b.view(), 2.0, c).unwrap();
+        let slow = brute_delta_p(&a, &b, 2.0, c);
+        prop_assert!((fast - slow).abs() <= 1e-12 * slow.max(1.0), "fast {} slow {}", fast, slow);
+    }
+}
+
+#[test]
+fn window_square_roots_in_f32_equal_f64() {
+    // Window values are squared distances below 2^15, whose square roots are
+    // taken in f32: the same f32 as rounding the f64 root, for every one.
+    for d2 in 0..=i16::MAX {
+        assert_eq!(f32::from(d2).sqrt(), f64::from(d2).sqrt() as f32, "d2 = {d2}");
+    }
+}
+
+#[test]
+fn tall_images_use_wide_column_distances() {
+    // Taller than 65 534 rows: the u32 variant of the column pass.
+    let h = 70_000;
+    let mut img = Image::<u8>::new(2, h);
+    img.pixels_mut()[2 * 3] = 255; // (0, 3)
+    img.pixels_mut()[2 * (h - 10) + 1] = 255; // (1, h − 10)
+    let expected: Vec<f32> = brute_force(&img, Metric::Euclidean, true)
+        .into_iter()
+        .map(|v| expected_f32(v, Metric::Euclidean))
+        .collect();
+    assert_eq!(transform(&img, Metric::Euclidean, true, 2), expected);
+    for metric in [Metric::Chessboard, Metric::Cityblock] {
+        // Chessboard distances reach 65 535 here: the separable path.
+        let expected: Vec<f32> = brute_force(&img, metric, true)
+            .into_iter()
+            .map(|v| expected_f32(v, metric))
+            .collect();
+        assert_eq!(transform(&img, metric, true, 2), expected, "{metric:?}");
+    }
+    let cols = kernels::vertical_pass(&Serial, img.view(), true).unwrap();
+    assert_eq!(cols.get(0, h - 1), (h - 1 - 3) as u32);
+    assert_eq!(cols.get(1, 0), (h - 10) as u32);
+}
+
+#[test]
+fn distances_beyond_255_are_exact() {
+    // The u8 scans saturate at 255: these images need the u16 chamfer and
+    // the city-block fallback.
+    for (w, h, points) in [
+        (700, 1, vec![(0, 0)]),
+        (300, 3, vec![(299, 2), (150, 0)]),
+        (2, 400, vec![(1, 0)]),
+    ] {
+        let mut img = Image::<u8>::new(w, h);
+        for (x, y) in points {
+            img.pixels_mut()[y * w + x] = 255;
+        }
+        check_against_brute_force(&img).unwrap();
+    }
+}
+
+#[test]
+fn empty_set_is_infinite_everywhere() {
+    let img = Image::<u8>::new(7, 5);
+    for metric in METRICS {
+        assert!(transform(&img, metric, true, 1)
+            .iter()
+            .all(|&d| d == f32::INFINITY));
+        // Every pixel is false, so the distance to the nearest false one is 0.
+        assert!(transform(&img, metric, false, 1).iter().all(|&d| d == 0.0));
+    }
+}
+
+#[test]
+fn padded_output_rows_are_respected() {
+    let img = Image::from_fn(5, 3, |x, y| if (x, y) == (0, 0) { 255u8 } else { 0 });
+    let stride = 8;
+    let mut out = vec![-1.0f32; 2 * stride + 5];
+    kernels::distance_transform(&Serial, img.view(), Metric::Cityblock, true, &mut out, stride).unwrap();
+    assert_eq!(&out[..5], &[0.0, 1.0, 2.0, 3.0, 4.0]);
+    assert_eq!(&out[5..8], &[-1.0, -1.0, -1.0]);
+    assert_eq!(&out[2 * stride..], &[2.0, 3.0, 4.0, 5.0, 6.0]);
+}
+
+fn documented(s: &OpSchema) {
+    assert!(!s.summary.is_empty() && !s.description.is_empty());
+    assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
+    assert!(s.params.iter().all(|p| !p.doc.is_empty()));
+}
+
+#[test]
+fn schemas_are_documented() {
+    let dt = DistanceTransform.schema();
+    documented(&dt);
+    assert_eq!(
+        dt.find_param("metric").unwrap().default,
+        Some(Value::from("euclidean"))
+    );
+    assert_eq!(dt.find_param("to").unwrap().default, Some(Value::from("true")));
+    let dp = DeltaP.schema();
+    documented(&dp);
+    assert_eq!(dp.outputs[0].kind, PortKind::Scalar);
+    assert_eq!(dp.outputs[0].name, "delta_p");
+    assert_eq!(dp.find_param("p").unwrap().default, Some(Value::Float(2.0)));
+    assert_eq!(dp.find_param("c").unwrap().default, Some(Value::Float(5.0)));
+}
+
+#[test]
+fn distance_transform_operator() {
+    // A true pixel at (1, 1) in a 4×3 image.
+    let img = Image::from_fn(4, 3, |x, y| if (x, y) == (1, 1) { 255u8 } else { 0 });
+    let run = |params: &[(&str, Value)]| {
+        let out = testing::run(
+            &DistanceTransform,
+            &[("image", TestInput::from(img.clone()))],
+            params,
+        )
+        .unwrap();
+        out.image("image").as_grayf32().unwrap().pixels().to_vec()
+    };
+    let s2 = 2f32.sqrt();
+    let s5 = 5f32.sqrt();
+    assert_eq!(
+        run(&[]),
+        vec![s2, 1.0, s2, s5, 1.0, 0.0, 1.0, 2.0, s2, 1.0, s2, s5]
+    );
+    assert_eq!(
+        run(&[("metric", "chessboard".into())]),
+        vec![1.0, 1.0, 1.0, 2.0, 1.0, 0.0, 1.0, 2.0, 1.0, 1.0, 1.0, 2.0]
+    );
+    assert_eq!(
+        run(&[("metric", "cityblock".into())]),
+        vec![2.0, 1.0, 2.0, 3.0, 1.0, 0.0, 1.0, 2.0, 2.0, 1.0, 2.0, 3.0]
+    );
+    // To the nearest false pixel: 0 except on the true one.
+    let to_false = run(&[("to", "false".into())]);
+    assert_eq!(to_false.iter().filter(|&&d| d != 0.0).count(), 1);
+    assert_eq!(to_false[5], 1.0);
+}
+
+#[test]
+fn distance_transform_of_an_empty_image_is_infinite() {
+    let out = testing::run(
+        &DistanceTransform,
+        &[("image", TestInput::from(Image::<u8>::new(3, 2)))],
+        &[],
+    )
+    .unwrap();
+    assert!(out
+        .image("image")
+        .as_grayf32()
+        .unwrap()
+        .pixels()
+        .iter()
+        .all(|d| d.is_infinite()));
+}
+
+#[test]
+fn distance_transform_refuses_other_formats() {
+    let err = testing::run(
+        &DistanceTransform,
+        &[("image", TestInput::from(Image::<f32>::new(2, 2)))],
+        &[],
+    )
+    .unwrap_err();
+    assert_eq!(err.kind, ErrorKind::UnsupportedFormat);
+}
+
+fn run_delta_p(
+    a: &Image<u8>,
+    b: &Image<u8>,
+    params: &[(&str, Value)],
+) -> Result<f64, mmpipe_plugin_api::OpError> {
+    let out = testing::run(
+        &DeltaP,
+        &[
+            ("ideal", TestInput::from(a.clone())),
+            ("estimate", TestInput::from(b.clone())),
+        ],
+        params,
+    )?;
+    Ok(out.scalar("delta_p"))
+}
+
+#[test]
+fn delta_p_operator() {
+    let a = Image::from_fn(6, 4, |x, _| if x == 0 { 255u8 } else { 0 });
+    let b = Image::from_fn(6, 4, |x, _| if x == 5 { 255u8 } else { 0 });
+    assert_eq!(run_delta_p(&a, &a, &[]).unwrap(), 0.0);
+    let d = run_delta_p(&a, &b, &[]).unwrap();
+    assert!((d - brute_delta_p(&a, &b, 2.0, 5.0)).abs() < 1e-12);
+    let d1 = run_delta_p(&a, &b, &[("p", Value::Float(1.0)), ("c", Value::Float(2.0))]).unwrap();
+    assert!((d1 - brute_delta_p(&a, &b, 1.0, 2.0)).abs() < 1e-12);
+    // An empty estimate: w = c everywhere on its side.
+    let empty = Image::<u8>::new(6, 4);
+    let d = run_delta_p(&a, &empty, &[]).unwrap();
+    assert!((d - brute_delta_p(&a, &empty, 2.0, 5.0)).abs() < 1e-12);
+    assert_eq!(run_delta_p(&empty, &empty, &[]).unwrap(), 0.0);
+}
+
+#[test]
+fn delta_p_of_different_sizes_names_both() {
+    let err = run_delta_p(&Image::new(4, 3), &Image::new(3, 4), &[]).unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InvalidInput);
+    assert!(
+        err.message.contains("4x3") && err.message.contains("3x4"),
+        "{}",
+        err.message
+    );
+}
+
+#[test]
+fn delta_p_checks_its_parameters() {
+    let a = Image::<u8>::new(2, 2);
+    for (p, c) in [(0.5, 5.0), (2.0, 0.0), (2.0, -1.0), (f64::NAN, 5.0)] {
+        let err = run_delta_p(&a, &a, &[("p", Value::Float(p)), ("c", Value::Float(c))]).unwrap_err();
+        assert_eq!(err.kind, ErrorKind::InvalidParam, "p = {p}, c = {c}");
+    }
+}
+
+#[test]
+fn reused_scratch_gives_the_same_results() {
+    // The operator keeps its row scratch per thread from call to call: a
+    // city-block call must not disturb a later chessboard or Euclidean one
+    // (it once did, through a shared buffer).
+    let dense = Image::from_fn(19, 6, |x, y| if (x * 7 + y * 13) % 11 == 0 { 255u8 } else { 0 });
+    let full = Image::from_vec(19, 6, vec![255u8; 19 * 6]);
+    let sparse = Image::from_fn(19, 6, |x, y| if (x, y) == (18, 5) { 255u8 } else { 0 });
+    let cases = [
+        (&dense, "true"),
+        (&sparse, "true"),
+        (&full, "false"),
+        (&dense, "false"),
+    ];
+    let check = |img: &Image<u8>, to: &str, name: &str, metric: Metric| {
+        let out = testing::run(
+            &DistanceTransform,
+            &[("image", TestInput::from(img.clone()))],
+            &[("metric", name.into()), ("to", to.into())],
+        )
+        .unwrap();
+        let got = out.image("image").as_grayf32().unwrap().pixels().to_vec();
+        assert_eq!(got, transform(img, metric, to == "true", 1), "{name} to {to}");
+    };
+    for (first, to_first) in cases {
+        for (img, to) in cases {
+            check(first, to_first, "cityblock", Metric::Cityblock);
+            check(img, to, "chessboard", Metric::Chessboard);
+            check(img, to, "euclidean", Metric::Euclidean);
+        }
+    }
+}

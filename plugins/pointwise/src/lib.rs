@@ -1,0 +1,229 @@
+//! # mmpipe-pointwise
+//!
+//! The pointwise plugin: `threshold` (a fixed value or Otsu's method) and
+//! `invert`. Both look at one pixel at a time; they exist as operators so
+//! that pipelines can binarize and complement images between morphological
+//! steps (the improved land map of Table 3 binarizes by Otsu or a fixed
+//! threshold; obstacle maps are complements of free-space maps).
+//!
+//! Conventions follow OpenCV and scikit-image, stated in each schema:
+//!
+//! * `threshold` writes 255 where the pixel is *strictly greater* than the
+//!   threshold, else 0 (OpenCV `THRESH_BINARY`, skimage `image > t`);
+//!   `invert = true` gives the complement (`THRESH_BINARY_INV`).
+//! * Otsu on `gray8` is the classic 256-bin histogram maximizing the
+//!   between-class variance; it returns the `t` with foreground `> t`, the
+//!   same integer as `skimage.filters.threshold_otsu` and OpenCV's
+//!   `THRESH_OTSU` (both pick the first maximum). On `gray16` and `grayf32`
+//!   the histogram has 256 equal bins spanning `[min, max]` (as
+//!   `numpy.histogram(bins=256)` and skimage for float images), and `t` is
+//!   the centre of the chosen bin.
+//! * `invert`: `255 − x`, `65535 − x`, and `1 − x` for floats (the
+//!   `skimage.util.invert` convention for floats, which assumes `[0, 1]`).
+#![forbid(unsafe_code)]
+
+pub mod otsu;
+
+use mmpipe_plugin_api::{
+    AnyImage, ChoiceVariant, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat,
+    PortSpec, RunContext, Value,
+};
+
+/// How the `threshold` parameter chooses the threshold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ThresholdChoice {
+    /// A fixed value: `threshold = { value = 128 }`.
+    Value(f64),
+    /// Otsu's method: `threshold = "otsu"`.
+    Otsu,
+}
+
+impl ThresholdChoice {
+    /// Reads the parameter value (`"otsu"` or `{ value = v }`).
+    pub fn from_value(v: &Value) -> Result<Self, OpError> {
+        match v {
+            Value::Str(s) if s == "otsu" => Ok(ThresholdChoice::Otsu),
+            Value::Table(entries) if entries.len() == 1 && entries[0].0 == "value" => entries[0]
+                .1
+                .as_f64()
+                .filter(|x| !x.is_nan())
+                .map(ThresholdChoice::Value)
+                .ok_or_else(|| OpError::invalid_param("`threshold.value` must be a number")),
+            other => Err(OpError::invalid_param(format!(
+                "parameter `threshold` must be \"otsu\" or {{ value = <number> }}, got {other}"
+            ))),
+        }
+    }
+}
+
+/// `threshold`: binarizes an image at a fixed or an Otsu threshold.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Threshold;
+
+impl Operator for Threshold {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            "threshold",
+            "Binarizes an image: 255 where the pixel is above the threshold (fixed or Otsu), else 0",
+        )
+        .description(
+            "Writes a binary gray8 image: 255 where the pixel is strictly greater than the threshold \
+             t, 0 elsewhere (OpenCV THRESH_BINARY, skimage `image > t`); with `invert = true` the \
+             complement, 255 where the pixel is <= t (THRESH_BINARY_INV). The threshold is a fixed \
+             value (`threshold = { value = 128 }`, compared in f64 with the pixel value) or Otsu's \
+             (`threshold = \"otsu\"`, the default): the t maximizing the between-class variance of \
+             the histogram split into pixels <= t and pixels > t, the first one on ties. gray8: 256 \
+             bins, one per level, so t is an integer and equals skimage.filters.threshold_otsu and \
+             OpenCV THRESH_OTSU. gray16 and grayf32: 256 equal bins spanning [min, max] of the image \
+             (numpy.histogram(bins=256), as skimage does for float images; skimage would use one bin \
+             per level for uint16), and t is the centre of the chosen bin. A constant image gives \
+             t = its value, so everything is background. grayf32: NaN and infinite pixels are left \
+             out of the histogram; NaN is never above t, +inf always is. The threshold used is also \
+             written to the scalar output `threshold`.",
+        )
+        .input(
+            PortSpec::image("image", &PixelFormat::ALL).doc("Image to binarize (gray8, gray16 or grayf32)"),
+        )
+        .output(
+            PortSpec::image("image", &[PixelFormat::Gray8])
+                .doc("Binary image: 255 above the threshold, 0 elsewhere (the reverse with `invert`)"),
+        )
+        .output(
+            PortSpec::scalar("threshold").doc("The threshold t that was used (pixels > t are foreground)"),
+        )
+        .param(
+            ParamSpec::new(
+                "threshold",
+                ParamType::Choice(vec![
+                    ChoiceVariant {
+                        name: "value".into(),
+                        value: Some((None, None)),
+                        doc: "a fixed threshold t, in the image's grey levels".into(),
+                    },
+                    ChoiceVariant {
+                        name: "otsu".into(),
+                        value: None,
+                        doc: "Otsu's threshold, maximizing the between-class variance".into(),
+                    },
+                ]),
+            )
+            .default("otsu")
+            .doc("How t is chosen: \"otsu\", or { value = t } for a fixed threshold"),
+        )
+        .param(
+            ParamSpec::bool("invert")
+                .default(false)
+                .doc("Write 255 where the pixel is <= t instead (the complement)"),
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let choice = ThresholdChoice::from_value(ctx.param("threshold")?)?;
+        let invert = ctx.bool("invert")?;
+        let img = ctx.image("image")?;
+        let t = match (choice, img) {
+            (ThresholdChoice::Value(t), _) => t,
+            (ThresholdChoice::Otsu, AnyImage::Gray8(v)) => f64::from(otsu::otsu_u8(&otsu::histogram_u8(v))),
+            (ThresholdChoice::Otsu, AnyImage::Gray16(v)) => {
+                otsu::otsu_binned(|| v.rows().flatten().map(|&p| f64::from(p)))
+            }
+            (ThresholdChoice::Otsu, AnyImage::GrayF32(v)) => {
+                otsu::otsu_binned(|| v.rows().flatten().map(|&p| f64::from(p)))
+            }
+        };
+        let (fg, bg) = if invert { (0u8, 255u8) } else { (255u8, 0u8) };
+        let mut out = ctx.alloc::<u8>("image", img.width(), img.height())?;
+        match img {
+            AnyImage::Gray8(src) => {
+                let mut lut = [bg; 256];
+                for (level, o) in lut.iter_mut().enumerate() {
+                    if level as f64 > t {
+                        *o = fg;
+                    }
+                }
+                out.par_rows(ctx, |y, row| {
+                    for (o, &p) in row.iter_mut().zip(src.row(y)) {
+                        *o = lut[usize::from(p)];
+                    }
+                })?;
+            }
+            AnyImage::Gray16(src) => binarize(ctx, &mut out, src, t, fg, bg)?,
+            AnyImage::GrayF32(src) => binarize(ctx, &mut out, src, t, fg, bg)?,
+        }
+        ctx.set_scalar("threshold", t)
+    }
+}
+
+fn binarize<T: mmpipe_plugin_api::Pixel + Into<f64>>(
+    ctx: &RunContext<'_>,
+    out: &mut mmpipe_plugin_api::ImageMut<'_, u8>,
+    src: ImageView<'_, T>,
+    t: f64,
+    fg: u8,
+    bg: u8,
+) -> Result<(), OpError> {
+    out.par_rows(ctx, |y, row| {
+        for (o, &p) in row.iter_mut().zip(src.row(y)) {
+            *o = if p.into() > t { fg } else { bg };
+        }
+    })
+}
+
+/// `invert`: the complement of an image in its own range.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Invert;
+
+impl Operator for Invert {
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            "invert",
+            "Complements an image: 255 - x, 65535 - x, or 1 - x for floats",
+        )
+        .description(
+            "gray8: 255 - x (so a binary 0/255 image swaps true and false); gray16: 65535 - x; \
+                 grayf32: 1 - x, the skimage.util.invert convention for floats, which assumes values \
+                 in [0, 1] (values outside are mirrored about 0.5 all the same; NaN stays NaN). \
+                 Applying it twice gives the input back: exactly for the integer formats, and for \
+                 floats exactly when 1 - x is representable (every x in [0.5, 1], and every multiple \
+                 of 2^-24 in [0, 1], such as k/256), otherwise within one rounding of 1 - x.",
+        )
+        .input(
+            PortSpec::image("image", &PixelFormat::ALL).doc("Image to complement (gray8, gray16 or grayf32)"),
+        )
+        .output(
+            PortSpec::image("image", &PixelFormat::ALL)
+                .same_format_as("image")
+                .doc("The complement, in the input's format and size"),
+        )
+    }
+
+    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        match ctx.image("image")? {
+            AnyImage::Gray8(src) => invert_into(ctx, src, |p: u8| 255 - p),
+            AnyImage::Gray16(src) => invert_into(ctx, src, |p: u16| 65535 - p),
+            AnyImage::GrayF32(src) => invert_into(ctx, src, |p: f32| 1.0 - p),
+        }
+    }
+}
+
+fn invert_into<T: mmpipe_plugin_api::Pixel>(
+    ctx: &RunContext<'_>,
+    src: ImageView<'_, T>,
+    f: impl Fn(T) -> T + Sync,
+) -> Result<(), OpError> {
+    let mut out = ctx.alloc::<T>("image", src.width(), src.height())?;
+    out.par_rows(ctx, |y, row| {
+        for (o, &p) in row.iter_mut().zip(src.row(y)) {
+            *o = f(p);
+        }
+    })
+}
+
+mmpipe_plugin_api::export_plugin! {
+    name: "pointwise",
+    version: env!("CARGO_PKG_VERSION"),
+    operators: [Threshold, Invert],
+}
+
+#[cfg(test)]
+mod tests;
