@@ -8,8 +8,12 @@ fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
     assert_eq!(code, 0, "{err}");
     for (plugin, ops) in [
         ("io", "load, save"),
-        ("filters", "gaussian"),
-        ("morphology", "erode, dilate"),
+        ("filters", "gaussian, variance"),
+        ("morphology", "erode, dilate, opening, closing, tophat, blackhat, gradient, laplacian"),
+        ("distance", "distance_transform, delta_p"),
+        ("pointwise", "threshold, invert"),
+        ("segmentation", "symbol_map, binarize_symbols, boundary"),
+        ("planning", "landmap, hill_climb, weighted_planner, astar, warp_perspective, load_map, load_occupancy, scenario, render_path, render_3d"),
         ("synth", "scene"),
     ] {
         let block = out
@@ -36,7 +40,19 @@ fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
 
 #[test]
 fn inspect_prints_ports_and_parameter_schema() {
-    for op in ["erode", "dilate", "gaussian", "load", "save", "scene"] {
+    for op in [
+        "erode",
+        "dilate",
+        "gradient",
+        "laplacian",
+        "gaussian",
+        "variance",
+        "load",
+        "save",
+        "scene",
+        "delta_p",
+        "symbol_map",
+    ] {
         let (code, out, err) = run(mmpipe().args(["inspect", op]));
         assert_eq!(code, 0, "{err}");
         let out: String = out

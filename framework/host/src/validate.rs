@@ -374,8 +374,13 @@ fn set_sweep(doc: &mut Document, key: &document::SKey, value: SValue, problems: 
         "goal" => string_key(&mut sweep.goal, problems),
         "table" => string_key(&mut sweep.table, problems),
         other => problems.push(
-            Problem::error("mmpipe::unknown_key", format!("unknown key `{other}` in [sweep]"), key.span, "unknown key")
-                .with_help("[sweep] takes param, values, range, metric, goal, table"),
+            Problem::error(
+                "mmpipe::unknown_key",
+                format!("unknown key `{other}` in [sweep]"),
+                key.span,
+                "unknown key",
+            )
+            .with_help("[sweep] takes param, values, range, metric, goal, table"),
         ),
     }
 }
@@ -963,7 +968,18 @@ impl Checker<'_> {
                 .map(|s| Value::Str(s.to_string()))
                 .ok_or_else(|| type_error("a string")),
             ParamType::Enum(values) => {
-                let s = v.as_str().ok_or_else(|| type_error("a string"))?;
+                // A bare `true` or `3` names the enum value "true" or "3"
+                // (command-line values are read as TOML first).
+                let literal = match &v.kind {
+                    SKind::Bool(b) => Some(b.to_string()),
+                    SKind::Int(i) => Some(i.to_string()),
+                    _ => None,
+                };
+                let s = match (&literal, v.as_str()) {
+                    (_, Some(s)) => s,
+                    (Some(l), None) if values.contains(l) => l.as_str(),
+                    _ => return Err(type_error("a string")),
+                };
                 if values.iter().any(|x| x == s) {
                     Ok(Value::Str(s.to_string()))
                 } else {
