@@ -23,14 +23,15 @@
 //!    * city block: `d(x) = min_q |x − q| + g(q)`.
 //!
 //! Euclidean rows first take the *window* path ([`window_pass`]): the
-//! minimum over `q = x ± k` for `k = 1, 2, ...`, one vectorized pass (8
-//! lanes of `i16`) per `k` over each block of [`BLOCK`] pixels, a block
-//! dropping out as soon as it is settled (every value at most `(k + 1)²`,
-//! the least any farther column can offer). The cost grows with the
-//! distances, so a row not settled after [`EUCLIDEAN_BUDGET`] passes is
-//! redone by the lower envelope of parabolas (Felzenszwalb & Huttenlocher,
-//! exact integer arithmetic), which is linear but branchy; the cost stays
-//! `O(N)` whatever the image. City-block rows are a prefix and a suffix
+//! minimum over `q = x ± k` for `k = 1, 2, ...`, one vectorized pass per `k`
+//! over each block of [`BLOCK`] pixels, a block dropping out as soon as it
+//! is settled (every value at most `(k + 1)²`, the least any farther column
+//! can offer); 16 lanes of `u8` up to [`CLAMPED_BUDGET`] passes, then 8
+//! lanes of `i16` for the blocks left. The cost grows with the distances,
+//! so a row not settled within [`EUCLIDEAN_BUDGET`] passes (or a work limit
+//! of about 48 full-row passes) is redone by the lower envelope of
+//! parabolas (Felzenszwalb & Huttenlocher, exact integer arithmetic), which
+//! is linear but branchy; the cost stays `O(N)` whatever the image. City-block rows are a prefix and a suffix
 //! min-plus scan, computed by doubling in `u8` (`O(W log d)`, vectorized),
 //! with plain scans when a value saturates. Chessboard images are not done
 //! separably at all: the two raster scans of Rosenfeld & Pfaltz
@@ -75,12 +76,14 @@ pub const WINDOW_MARGIN: usize = 128;
 /// the saturation at 32767.
 pub const EUCLIDEAN_BUDGET: usize = 128;
 
-/// Passes of the chessboard and city-block window paths (in `u8`) before a
-/// row falls back. Accepted values are at most 129, below 255.
+/// Passes of the chessboard window path (in `u8`, used only by the
+/// separable chessboard form) before a row falls back. Accepted values are
+/// at most 129, below 255.
 pub const LINEAR_BUDGET: usize = 128;
 
-/// Passes of Δp's clamped Euclidean window path (in `u8`); accepted values
-/// are at most `15² = 225`, below 255.
+/// Passes of the Euclidean window path in `u8` (Δp's clamped path, and the
+/// first stage of the distance transform's); accepted values are at most
+/// `15² = 225`, below 255.
 pub const CLAMPED_BUDGET: usize = 14;
 
 /// Pixels per block of the window path: a block stops as soon as it is
@@ -500,8 +503,6 @@ pub enum Window {
     Euclidean,
     /// `max(pad, k)`; farther costs at least `k + 1`.
     Chessboard,
-    /// `pad + k`; farther costs at least `k + 1`.
-    Cityblock,
 }
 
 /// A lane type of the window path: small non-negative integers with a
@@ -635,7 +636,7 @@ fn window_run<L: Lane>(
         k += 1;
         let (offer, bound) = match rule {
             Window::Euclidean => (L::of(k * k), L::of((k + 1) * (k + 1))),
-            Window::Chessboard | Window::Cityblock => (L::of(k), L::of(k + 1)),
+            Window::Chessboard => (L::of(k), L::of(k + 1)),
         };
         let pass = |c: &mut [L], x0: usize, x1: usize| {
             let left = &pad[M - k + x0..M - k + x1];

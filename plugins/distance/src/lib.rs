@@ -154,9 +154,10 @@ impl Operator for DeltaP {
              (non-zero) pixel of S (0 on S; Eq. 7) and N the number of pixels (Eq. 8). An empty set \
              has d = +inf, so w = c everywhere. 0 <= delta_p <= c, delta_p(A, A) = 0 and it is \
              symmetric. Both images must have the same size. Distances come from an exact \
-             linear-time Euclidean distance transform; the sum is taken in f64 over fixed bands of \
-             rows and the band sums are added in order, so the result is the same for every thread \
-             count.",
+             linear-time Euclidean distance transform. For c below about 10.95 the pairs of clamped \
+             squared distances are counted in integer histograms (no square root per pixel); for \
+             larger c the sum is taken in f64 per row in a fixed order. Either way the result is the \
+             same for every thread count.",
         )
         .input(
             PortSpec::image("ideal", &[PixelFormat::Gray8])

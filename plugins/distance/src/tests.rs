@@ -168,6 +168,31 @@ proptest! {
     }
 
     #[test]
+    fn separable_rows_equal_brute_force(img in prop_oneof![binary_image(1..50, 1..12), sparse_image(1..70, 1..12)]) {
+        // The separable forms (the only ones for some metrics and images):
+        // window path and linear scans, row by row, against brute force.
+        for metric in METRICS {
+            let cols = kernels::vertical_pass(&Serial, img.view(), true).unwrap();
+            let expected = brute_force(&img, metric, true);
+            let (mut sc, mut reference) = (RowScratch::new(img.width()), RowScratch::new(img.width()));
+            for y in 0..img.height() {
+                let want: Vec<u64> = expected[y * img.width()..(y + 1) * img.width()]
+                    .iter()
+                    .map(|v| v.unwrap_or(u64::MAX))
+                    .collect();
+                let exact = kernels::row_values_exact(&cols, y, metric, &mut reference).to_vec();
+                prop_assert_eq!(&exact, &want, "{:?} linear scans, row {}", metric, y);
+                let got: Vec<u64> = match kernels::row_values(&cols, y, metric, &mut sc) {
+                    RowValues::Window8(v) => v.iter().map(|&d| u64::from(d)).collect(),
+                    RowValues::Window16(v) => v.iter().map(|&d| d as u64).collect(),
+                    RowValues::Exact(v) => v.to_vec(),
+                };
+                prop_assert_eq!(got, want, "{:?} row {}", metric, y);
+            }
+        }
+    }
+
+    #[test]
     fn operator_equals_kernel(img in prop_oneof![binary_image(1..40, 1..80), sparse_image(1..40, 1..80)]) {
         // The operator writes rows through `par_rows` with per-thread scratch,
         // the kernel through its own bands: the same values.
