@@ -145,16 +145,7 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
     let Some(sweep) = graph.sweep.clone() else {
         return report::usage_error("calibration needs a pipeline with a [sweep]");
     };
-    let text = std::fs::read_to_string(&args.pipeline.file).unwrap_or_default();
-    let declared: Vec<String> = toml::from_str::<toml::Table>(&text)
-        .ok()
-        .and_then(|t| {
-            t.get("pipeline")?
-                .get("inputs")?
-                .as_table()
-                .map(|i| i.keys().cloned().collect())
-        })
-        .unwrap_or_default();
+    let declared = crate::declared_inputs(&args.pipeline.file);
     if declared.is_empty() {
         return report::usage_error(
             "calibration needs named inputs ([pipeline] inputs = { image = ..., ideal = ... })",

@@ -216,7 +216,6 @@ fn run_with(
     }
     let trial_nodes: Vec<bool> = (0..n).map(|i| downstream[i] && !finals[i]).collect();
     let upstream: Vec<bool> = downstream.iter().map(|d| !d).collect();
-    let later: Vec<bool> = (0..n).map(|i| downstream[i]).collect();
 
     let mut timings: Vec<NodeTiming> = Vec::new();
     let mut files: Vec<PathBuf> = Vec::new();
@@ -225,7 +224,7 @@ fn run_with(
     // Part 1: upstream, once (without its writers when only measuring).
     let mut job = Job::all(graph);
     job.active = (0..n).map(|i| upstream[i] && (write || !writers[i])).collect();
-    job.keep = ports_read_by(graph, &later);
+    job.keep = ports_read_by(graph, &downstream);
     let part = rt.run_part(graph, &job)?;
     let mut upstream_values = job.prefilled.clone();
     merge(&mut upstream_values, part.values, &upstream);

@@ -164,7 +164,7 @@ fn check_source(
         }
     }
     if !problems.iter().any(|p| !p.warning) {
-        check_formats(&mut graph, &doc, &mut problems);
+        check_formats(&mut graph, &mut problems);
     }
     let ok = !problems.iter().any(|p| !p.warning);
     Checked {
@@ -1443,7 +1443,7 @@ fn check_cycles(graph: &Graph, problems: &mut Vec<Problem>) {
 /// Propagates possible image formats along the graph (in topological
 /// order) and reports edges whose producer can never produce a format the
 /// consumer accepts.
-fn check_formats(graph: &mut Graph, _doc: &Document, problems: &mut Vec<Problem>) {
+fn check_formats(graph: &mut Graph, problems: &mut Vec<Problem>) {
     let Ok(order) = graph.topological_order() else {
         return;
     };

@@ -58,6 +58,7 @@
 pub mod abi;
 pub mod image;
 pub mod operator;
+pub mod parallel;
 pub mod schema;
 pub mod se;
 pub mod testing;

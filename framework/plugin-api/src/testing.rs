@@ -126,9 +126,7 @@ unsafe extern "C" fn alloc_image(
         return status::INTERNAL;
     }
     let (w, h) = (width as usize, height as usize);
-    let row_bytes = w * pf.bytes_per_pixel();
-    // Pad rows to 8 bytes, plus one word, so tests exercise padded strides.
-    let stride = row_bytes.div_ceil(8) * 8 + 8;
+    let stride = padded_stride(w * pf.bytes_per_pixel());
     let mut bytes = vec![0u64; (stride * h).div_ceil(8).max(1)];
     let raw = RawImage {
         format,
@@ -150,6 +148,11 @@ unsafe extern "C" fn alloc_image(
         }),
     );
     status::OK
+}
+
+/// Rows padded to 8 bytes plus one word, so tests exercise padded strides.
+fn padded_stride(row_bytes: usize) -> usize {
+    row_bytes.div_ceil(8) * 8 + 8
 }
 
 unsafe extern "C" fn set_output(ctx: *mut c_void, port: u32, v: *const RawValue) -> Status {
@@ -253,7 +256,7 @@ fn raw_image(img: &OwnedImage) -> RawImage {
 fn unpack(buf: Buffer) -> OwnedImage {
     let bpp = buf.format.bytes_per_pixel();
     let row_bytes = buf.width * bpp;
-    let stride = row_bytes.div_ceil(8) * 8 + 8;
+    let stride = padded_stride(row_bytes);
     // SAFETY: `bytes` is a live u64 buffer; reading it as bytes is always valid.
     let all = unsafe { std::slice::from_raw_parts(buf.bytes.as_ptr() as *const u8, buf.bytes.len() * 8) };
     let mut packed = Vec::with_capacity(row_bytes * buf.height);

@@ -1,98 +1,11 @@
-//! How the kernels spread work over threads.
-//!
-//! Operators run on the host's pool through [`RunContext::parallel_for`];
-//! benchmarks and tests call the kernels directly, without a host, so the
-//! kernels are written against the small [`Parallel`] trait instead of the
-//! context. Every kernel fixes its own chunking (bands of rows whose size
+//! How the kernels spread work over threads: the plugin API's
+//! [`Parallel`] trait, implemented by the host context, [`Serial`] and
+//! [`Threads`]. Every kernel fixes its own chunking (bands of rows whose size
 //! depends only on the image size), and every chunk writes only its own
 //! rows, so results never depend on the thread count.
 
-use mmpipe_plugin_api::{OpError, RunContext};
-use std::ops::Range;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// Runs `f` over the chunks of `0..n`: `[0, grain)`, `[grain, 2·grain)`, ...,
-/// each exactly once, possibly in parallel and in any order.
-pub trait Parallel {
-    /// Calls `f` once per chunk of `grain` items (the last may be shorter).
-    fn for_each(&self, n: usize, grain: usize, f: &(dyn Fn(Range<usize>) + Sync)) -> Result<(), OpError>;
-}
-
-impl Parallel for RunContext<'_> {
-    fn for_each(&self, n: usize, grain: usize, f: &(dyn Fn(Range<usize>) + Sync)) -> Result<(), OpError> {
-        self.parallel_for(n, grain, f)
-    }
-}
-
-/// One thread: a plain loop over the chunks, in order.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Serial;
-
-impl Parallel for Serial {
-    fn for_each(&self, n: usize, grain: usize, f: &(dyn Fn(Range<usize>) + Sync)) -> Result<(), OpError> {
-        let grain = grain.max(1);
-        let mut begin = 0;
-        while begin < n {
-            let end = n.min(begin + grain);
-            f(begin..end);
-            begin = end;
-        }
-        Ok(())
-    }
-}
-
-/// A scoped pool of `n` OS threads (the caller's included) that take chunks
-/// from a shared counter. For benchmarks and tests; operators use the host's
-/// pool.
-#[derive(Debug, Clone, Copy)]
-pub struct Threads {
-    n: usize,
-}
-
-impl Threads {
-    /// `n` threads (at least one).
-    pub fn new(n: usize) -> Self {
-        Threads { n: n.max(1) }
-    }
-
-    /// As many threads as the machine has cores.
-    pub fn available() -> Self {
-        Self::new(std::thread::available_parallelism().map_or(1, |n| n.get()))
-    }
-
-    /// The thread count.
-    pub fn count(&self) -> usize {
-        self.n
-    }
-}
-
-impl Parallel for Threads {
-    fn for_each(&self, n: usize, grain: usize, f: &(dyn Fn(Range<usize>) + Sync)) -> Result<(), OpError> {
-        let grain = grain.max(1);
-        let chunks = n.div_ceil(grain);
-        let workers = self.n.min(chunks);
-        if workers <= 1 {
-            return Serial.for_each(n, grain, f);
-        }
-        let next = AtomicUsize::new(0);
-        let work = || loop {
-            let c = next.fetch_add(1, Ordering::Relaxed);
-            if c >= chunks {
-                break;
-            }
-            let begin = c * grain;
-            f(begin..n.min(begin + grain));
-        };
-        // A panic in a worker propagates out of `scope`, as from a loop.
-        std::thread::scope(|s| {
-            for _ in 1..workers {
-                s.spawn(work);
-            }
-            work();
-        });
-        Ok(())
-    }
-}
+pub use mmpipe_plugin_api::parallel::{Parallel, Serial, Threads};
+use mmpipe_plugin_api::OpError;
 
 /// Hands disjoint bands of rows of one packed buffer to parallel tasks.
 ///
