@@ -274,3 +274,173 @@ fn a_scaffolded_plugin_builds_tests_and_loads() {
     assert_eq!(code, 2);
     assert!(err.contains("already exists"), "{err}");
 }
+
+/// Runs a two-node pipeline `load in.pgm -> <op> -> save out.png` with the
+/// given extra plugin folder; returns (exit code, stderr).
+fn run_one_op(plugins: &std::path::Path, dir: &std::path::Path, node: &str) -> (i32, String) {
+    write_gray(&dir.join("in.pgm"), 5, 3, |x, y| (x * 40 + y) as u8);
+    let pipeline = format!(
+        r#"
+[nodes.source]
+op = "load"
+path = "in.pgm"
+
+[nodes.op]
+{node}
+inputs = {{ image = "source" }}
+
+[nodes.save]
+op = "save"
+inputs = {{ image = "op" }}
+path = "out.png"
+"#
+    );
+    std::fs::write(dir.join("p.toml"), pipeline).unwrap();
+    let (code, _, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(plugins)
+        .arg("run")
+        .arg(dir.join("p.toml")));
+    (code, err)
+}
+
+#[test]
+fn an_output_of_the_wrong_size_or_format_is_caught_at_its_node() {
+    let plugins = plugin_dir_with("liar", &["liar"]);
+    let dir = temp_dir("liar-run");
+    let (code, err) = run_one_op(&plugins, &dir, r#"op = "wrong_size""#);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("node `op` (wrong_size, plugin liar)")
+            && err.contains("produced a 6x3 image on output `image`, but its schema promises the size of input `image` (5x3)"),
+        "{err}"
+    );
+    assert!(!dir.join("out.png").exists(), "nothing downstream ran");
+
+    let (code, err) = run_one_op(&plugins, &dir, r#"op = "wrong_format""#);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains(
+            "produced a grayf32 image on output `image`, but its schema promises gray8 (from input `image`)"
+        ),
+        "{err}"
+    );
+    assert!(!dir.join("out.png").exists());
+}
+
+#[test]
+fn two_plugins_with_one_operator_need_the_pipeline_to_name_one() {
+    let plugins = plugin_dir_with("twin", &["twin"]);
+    let dir = temp_dir("twin-run");
+    let (code, err) = run_one_op(&plugins, &dir, r#"op = "invert""#);
+    assert_eq!(code, 2, "an ambiguous operator is a validation error:\n{err}");
+    assert!(
+        err.contains("operator `invert` is provided by more than one plugin")
+            && err.contains("pointwise")
+            && err.contains("twin")
+            && err.contains("p.toml:"),
+        "names both plugins and the place:\n{err}"
+    );
+    assert!(!dir.join("out.png").exists());
+
+    let (code, err) = run_one_op(&plugins, &dir, "op = \"invert\"\nplugin = \"twin\"");
+    assert_eq!(code, 0, "{err}");
+    assert!(read_image(&dir.join("out.png")).data.iter().all(|&v| v == 7.0));
+
+    let (code, err) = run_one_op(&plugins, &dir, "op = \"invert\"\nplugin = \"pointwise\"");
+    assert_eq!(code, 0, "{err}");
+    let out = read_image(&dir.join("out.png"));
+    assert_eq!(out.data[0], 255.0, "the real complement of 0");
+}
+
+/// Loads the `abi-skew` plugin with a claimed minor version and struct size
+/// deltas; returns (exit code of a run through it, stdout of `plugins`, stderr).
+fn run_skewed(minor: u32, call: i64, host_api: i64, descriptor: i64) -> (i32, String, String) {
+    let plugins = plugin_dir_with(
+        &format!("abi-skew-{minor}-{call}-{host_api}-{descriptor}"),
+        &["abi_skew"],
+    );
+    let dir = temp_dir(&format!("abi-skew-run-{minor}-{call}-{host_api}-{descriptor}"));
+    let env = |cmd: &mut std::process::Command| {
+        cmd.env("ABI_SKEW_MINOR", minor.to_string())
+            .env("ABI_SKEW_CALL", call.to_string())
+            .env("ABI_SKEW_HOST_API", host_api.to_string())
+            .env("ABI_SKEW_DESCRIPTOR", descriptor.to_string());
+    };
+    let mut list = mmpipe();
+    env(&mut list);
+    let (_, listing, _) = run(list.arg("--plugin-dir").arg(&plugins).args(["plugins"]));
+    write_gray(&dir.join("in.pgm"), 3, 2, |x, y| (x + 10 * y) as u8);
+    std::fs::write(
+        dir.join("p.toml"),
+        "[nodes.a]\nop = \"load\"\npath = \"in.pgm\"\n\n[nodes.b]\nop = \"skew_copy\"\ninputs = { image = \"a\" }\n\n\
+         [nodes.c]\nop = \"save\"\ninputs = { image = \"b\" }\npath = \"out.png\"\n",
+    )
+    .unwrap();
+    let mut cmd = mmpipe();
+    env(&mut cmd);
+    let (code, _, err) = run(cmd
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .arg("run")
+        .arg(dir.join("p.toml")));
+    if code == 0 {
+        assert_eq!(
+            read_image(&dir.join("out.png")).data,
+            [0.0, 1.0, 2.0, 10.0, 11.0, 12.0]
+        );
+    }
+    (code, listing, err)
+}
+
+#[test]
+fn the_abi_compatibility_matrix_holds() {
+    let host_minor = mmpipe_plugin_api::abi::ABI_MINOR;
+    // Same minor, same sizes: the ordinary case.
+    let (code, listing, err) = run_skewed(host_minor, 0, 0, 0);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        listing.contains(&format!("ABI:        1.{host_minor} ")),
+        "{listing}"
+    );
+    // A newer minor that grew no struct the host reads: loads and runs.
+    let (code, listing, err) = run_skewed(host_minor + 1, 0, 0, 0);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        listing.contains(&format!("ABI:        1.{} ", host_minor + 1)),
+        "{listing}"
+    );
+    // An older build whose call and host-API structs are shorter: it reads
+    // only the prefix it knows, so it loads and runs.
+    let (code, _, err) = run_skewed(host_minor, -8, -8, 0);
+    assert_eq!(code, 0, "{err}");
+    // A newer minor that expects longer structs than this host hands out:
+    // refused with the advice to upgrade, and the pipeline does not run.
+    for (call, host_api) in [(8, 0), (0, 8)] {
+        let (code, listing, err) = run_skewed(host_minor + 1, call, host_api, 0);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("built for a newer mmpipe") && err.contains("upgrade mmpipe"),
+            "{err}"
+        );
+        assert!(listing.contains("built for a newer mmpipe"), "{listing}");
+        assert!(err.contains("skew_copy"), "the unknown operator is named:\n{err}");
+    }
+    // Operator descriptors shorter than ABI 1.0's: a broken header, refused.
+    let (code, _, err) = run_skewed(host_minor, 0, 0, -8);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("operator descriptors are"), "{err}");
+}
+
+#[test]
+fn a_library_with_the_entry_symbol_but_not_the_magic_is_refused_by_name() {
+    let plugins = plugin_dir_with("abi-skew-magic", &["abi_skew"]);
+    let (code, out, err) = run(mmpipe()
+        .env("ABI_SKEW_BAD_MAGIC", "1")
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .arg("plugins"));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("abi_skew") && !out.contains("skew_copy"), "{out}");
+    assert!(err.to_lowercase().contains("magic"), "{err}");
+}

@@ -14,6 +14,9 @@ fn port_row(p: &PortSpec, output: bool) -> String {
         } else if let Some(input) = &p.same_format_as {
             kind.push_str(&format!(", format of `{input}`"));
         }
+        if let Some(input) = &p.same_size_as {
+            kind.push_str(&format!(", size of `{input}`"));
+        }
     } else if p.optional {
         kind.push_str(", optional");
     }

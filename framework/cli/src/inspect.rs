@@ -53,6 +53,9 @@ fn port_line(s: &mut String, port: &PortSpec, output: bool) {
             (None, Some(input)) => kind.push_str(&format!(", same format as `{input}`")),
             (None, None) => {}
         }
+        if let Some(input) = &port.same_size_as {
+            kind.push_str(&format!(", size of `{input}`"));
+        }
     } else if port.optional {
         kind.push_str(", optional");
     }

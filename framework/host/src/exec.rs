@@ -21,7 +21,7 @@ use crate::data::{Data, HostImage};
 use crate::graph::{Graph, Node, Plan};
 use mmpipe_plugin_api::abi::{self, status, RawCall, RawImage, RawParam, RawStr, RawValue, Status};
 use mmpipe_plugin_api::value::{self, Encoded};
-use mmpipe_plugin_api::{ErrorKind, PixelFormat, PortKind, Value};
+use mmpipe_plugin_api::{ErrorKind, PixelFormat, PortKind, PortSpec, Value};
 use rayon::prelude::*;
 use std::ffi::c_void;
 use std::path::PathBuf;
@@ -118,6 +118,16 @@ pub struct Runtime {
     pub cancel: Arc<AtomicBool>,
 }
 
+/// Thread pools created by [`Runtime::new`] in this process.
+static POOLS_CREATED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many thread pools this process has created (one per [`Runtime`]):
+/// batches, sweeps and plugins all share the runtime's pool, so a command
+/// creates one.
+pub fn pools_created() -> usize {
+    POOLS_CREATED.load(Ordering::Relaxed)
+}
+
 impl Runtime {
     /// A runtime with `threads` workers (default: one per core).
     pub fn new(threads: Option<usize>) -> Result<Runtime, RunError> {
@@ -131,6 +141,7 @@ impl Runtime {
                 threads,
                 reason: e.to_string(),
             })?;
+        POOLS_CREATED.fetch_add(1, Ordering::Relaxed);
         Ok(Runtime {
             pool,
             max_pixels: DEFAULT_MAX_PIXELS,
@@ -445,9 +456,24 @@ struct CallCtx<'a> {
     node: &'a Node,
     slots: Vec<Option<Slot>>,
     error: Option<String>,
+    /// The first request a host service refused (status and why): it fails
+    /// the call whatever the plugin returns or says afterwards.
+    refusal: Option<(Status, String)>,
     files: Vec<PathBuf>,
     max_pixels: u64,
     cancel: &'a AtomicBool,
+    /// The call's inputs and parameters, to check outputs against what the
+    /// schema promises (`same_size_as`, `same_format_as`, `format_param`).
+    inputs: &'a [Option<Data>],
+    params: &'a [(String, Value)],
+}
+
+impl CallCtx<'_> {
+    /// Records a refused request and returns its status for the plugin.
+    fn refuse(&mut self, code: Status, message: String) -> Status {
+        self.refusal.get_or_insert((code, message));
+        code
+    }
 }
 
 /// Calls one operator through the ABI.
@@ -526,9 +552,12 @@ fn call_operator(
         node,
         slots: (0..schema.outputs.len()).map(|_| None).collect(),
         error: None,
+        refusal: None,
         files: Vec::new(),
         max_pixels,
         cancel,
+        inputs,
+        params,
     };
     let call = RawCall {
         struct_size: abi::CALL_SIZE,
@@ -548,6 +577,9 @@ fn call_operator(
     // through the host services below while the call runs.
     let code = unsafe { (node.op.run)(node.op.user, &call) };
     let files = std::mem::take(&mut ctx.files);
+    if let Some((code, message)) = ctx.refusal.take() {
+        return Err(fail(ErrorKind::from_status(code), message));
+    }
     if code != status::OK {
         let message = ctx
             .error
@@ -610,42 +642,54 @@ unsafe extern "C" fn host_alloc_image(
     let ctx = unsafe { call_ctx(ctx) };
     let schema = &ctx.node.op.schema;
     let Some(spec) = schema.outputs.get(port as usize) else {
-        ctx.error = Some(format!(
-            "asked for output port #{port}, the schema has {}",
-            schema.outputs.len()
-        ));
-        return status::INTERNAL;
+        return ctx.refuse(
+            status::INTERNAL,
+            format!(
+                "asked for output port #{port}, the schema has {}",
+                schema.outputs.len()
+            ),
+        );
     };
     let Some(pf) = PixelFormat::from_code(format) else {
-        ctx.error = Some(format!("asked for unknown pixel format code {format}"));
-        return status::INTERNAL;
+        return ctx.refuse(
+            status::INTERNAL,
+            format!("asked for unknown pixel format code {format}"),
+        );
     };
     match &spec.kind {
         PortKind::Image(formats) if formats.contains(&pf) => {}
         kind => {
-            ctx.error = Some(format!(
-                "produced a {pf} image on output `{}`, which the schema declares as {}",
-                spec.name,
-                kind.describe()
-            ));
-            return status::INTERNAL;
+            return ctx.refuse(
+                status::INTERNAL,
+                format!(
+                    "produced a {pf} image on output `{}`, which the schema declares as {}",
+                    spec.name,
+                    kind.describe()
+                ),
+            );
         }
     }
     if ctx.slots[port as usize].is_some() {
-        ctx.error = Some(format!("allocated output `{}` twice", spec.name));
-        return status::INTERNAL;
+        return ctx.refuse(
+            status::INTERNAL,
+            format!("allocated output `{}` twice", spec.name),
+        );
+    }
+    if let Err(broken) = check_promises(ctx, spec, pf, width, height) {
+        return ctx.refuse(status::INTERNAL, broken);
     }
     let pixels = u64::from(width) * u64::from(height);
     if pixels > ctx.max_pixels {
-        ctx.error = Some(format!(
+        return ctx.refuse(status::LIMIT, format!(
             "output `{}` would be {width}x{height} = {pixels} pixels, above the limit of {} (raise it with --max-pixels)",
             spec.name, ctx.max_pixels
         ));
-        return status::LIMIT;
     }
     let Some(mut img) = HostImage::zeroed(pf, width as usize, height as usize) else {
-        ctx.error = Some(format!("out of memory allocating a {width}x{height} {pf} image"));
-        return status::OUT_OF_MEMORY;
+        return ctx.refuse(
+            status::OUT_OF_MEMORY,
+            format!("out of memory allocating a {width}x{height} {pf} image"),
+        );
     };
     // SAFETY: the plugin passes a writable descriptor.
     unsafe { *out = img.raw() };
@@ -653,41 +697,97 @@ unsafe extern "C" fn host_alloc_image(
     status::OK
 }
 
+/// Checks an output the plugin is about to allocate against what its schema
+/// promised about it, so that a faulty operator is caught at its own node
+/// instead of confusing the next one.
+fn check_promises(
+    ctx: &CallCtx<'_>,
+    spec: &PortSpec,
+    pf: PixelFormat,
+    width: u32,
+    height: u32,
+) -> Result<(), String> {
+    let schema = &ctx.node.op.schema;
+    let input_image = |port: &str| {
+        let i = schema.input_index(port)?;
+        match ctx.inputs.get(i) {
+            Some(Some(Data::Image(img))) => Some(img.clone()),
+            _ => None,
+        }
+    };
+    if let Some(img) = spec.same_size_as.as_deref().and_then(input_image) {
+        let (w, h) = (img.width(), img.height());
+        if (w, h) != (width as usize, height as usize) {
+            return Err(format!(
+                "produced a {width}x{height} image on output `{}`, but its schema promises the size of input `{}` ({w}x{h})",
+                spec.name,
+                spec.same_size_as.as_deref().unwrap_or_default()
+            ));
+        }
+    }
+    let named = spec
+        .format_param
+        .as_ref()
+        .and_then(|p| ctx.params.iter().find(|(n, _)| n == p))
+        .and_then(|(_, v)| v.as_str())
+        .and_then(PixelFormat::from_name);
+    let expected = match named {
+        Some(f) => Some((
+            f,
+            format!("parameter `{}`", spec.format_param.as_deref().unwrap_or_default()),
+        )),
+        None => spec
+            .same_format_as
+            .as_deref()
+            .and_then(|port| input_image(port).map(|img| (img.format(), format!("input `{port}`")))),
+    };
+    if let Some((want, why)) = expected {
+        if want != pf {
+            return Err(format!(
+                "produced a {pf} image on output `{}`, but its schema promises {want} (from {why})",
+                spec.name
+            ));
+        }
+    }
+    Ok(())
+}
+
 unsafe extern "C" fn host_set_output(ctx: *mut c_void, port: u32, raw: *const RawValue) -> Status {
     // SAFETY: as above.
     let ctx = unsafe { call_ctx(ctx) };
     let schema = &ctx.node.op.schema;
     let Some(spec) = schema.outputs.get(port as usize) else {
-        ctx.error = Some(format!(
-            "set output port #{port}, the schema has {}",
-            schema.outputs.len()
-        ));
-        return status::INTERNAL;
+        return ctx.refuse(
+            status::INTERNAL,
+            format!("set output port #{port}, the schema has {}", schema.outputs.len()),
+        );
     };
     if raw.is_null() {
-        ctx.error = Some(format!("set output `{}` to nothing", spec.name));
-        return status::INTERNAL;
+        return ctx.refuse(status::INTERNAL, format!("set output `{}` to nothing", spec.name));
     }
     // SAFETY: the plugin passes a tree valid for the call.
     let value = match unsafe { value::decode(&*raw) } {
         Ok(v) => v,
         Err(e) => {
-            ctx.error = Some(format!("output `{}`: {e}", spec.name));
-            return status::INTERNAL;
+            return ctx.refuse(status::INTERNAL, format!("output `{}`: {e}", spec.name));
         }
     };
     let data = match (&spec.kind, value) {
         (PortKind::Scalar, v) => match v.as_f64() {
             Some(x) => Data::Scalar(x),
             None => {
-                ctx.error = Some(format!("output `{}` is a scalar, got {v}", spec.name));
-                return status::INTERNAL;
+                return ctx.refuse(
+                    status::INTERNAL,
+                    format!("output `{}` is a scalar, got {v}", spec.name),
+                );
             }
         },
         (PortKind::Path | PortKind::Table, v) => Data::Value(Arc::new(v)),
         (PortKind::Image(_), _) => {
-            ctx.error = Some(format!("output `{}` is an image; allocate it instead", spec.name));
-            return status::INTERNAL;
+            return ctx.refuse(
+                status::INTERNAL,
+                format!("output `{}` is an image; allocate it instead", spec.name),
+            );
         }
     };
     ctx.slots[port as usize] = Some(Slot::Data(data));

@@ -246,8 +246,15 @@ impl Registry {
     /// Loads one library (used by the search, and by tests).
     pub fn load_file(&mut self, path: &Path) {
         match load_library(path) {
-            Ok(None) => self.notes.push(LoadNote::NotAPlugin(path.to_path_buf())),
-            Ok(Some((info, handles))) => {
+            Ok(loaded) => self.add(path, loaded),
+            Err(e) => self.errors.push(e),
+        }
+    }
+
+    fn add(&mut self, path: &Path, loaded: Loaded) {
+        match loaded {
+            None => self.notes.push(LoadNote::NotAPlugin(path.to_path_buf())),
+            Some((info, handles)) => {
                 if let Some(earlier) = self.plugins.iter().find(|p| p.name == info.name) {
                     self.notes.push(LoadNote::Shadowed {
                         path: path.to_path_buf(),
@@ -265,6 +272,17 @@ impl Registry {
                 }
                 self.plugins.push(info);
             }
+        }
+    }
+
+    /// Registers a plugin linked into this program as a Rust library, by
+    /// its `mmpipe_linked_entry` function (see the plugin API's
+    /// `export_plugin!`), with the same checks as a loaded library.
+    /// `origin` stands in for the file name in messages.
+    pub fn add_linked(&mut self, origin: &str, entry: abi::EntryFn) {
+        let origin = PathBuf::from(format!("<linked {origin}>"));
+        match describe(entry, &origin) {
+            Ok(loaded) => self.add(&origin, loaded),
             Err(e) => self.errors.push(e),
         }
     }
@@ -328,6 +346,11 @@ fn load_library(path: &Path) -> Result<Loaded, LoadError> {
         Ok(sym) => *sym,
         Err(_) => return Ok(None),
     };
+    describe(entry, path)
+}
+
+/// Reads and checks the header an entry function returns.
+fn describe(entry: abi::EntryFn, path: &Path) -> Result<Loaded, LoadError> {
     // SAFETY: calling the plugin's entry point, per the ABI.
     let header = unsafe { entry() };
     if header.is_null() {

@@ -78,6 +78,9 @@ fn parse_port(json: &Json) -> Result<PortSpec, String> {
     port.format_param = field(json, "format_param")
         .and_then(Json::as_str)
         .map(str::to_string);
+    port.same_size_as = field(json, "same_size_as")
+        .and_then(Json::as_str)
+        .map(str::to_string);
     Ok(port)
 }
 

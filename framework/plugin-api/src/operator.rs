@@ -656,12 +656,54 @@ unsafe extern "C" fn run_trampoline(user: *const c_void, call: *const RawCall) -
 ///     operators: [Brighten],
 /// }
 /// ```
+///
+/// Besides the unmangled `mmpipe_plugin_entry` the host looks up in a
+/// shared library, the macro defines `mmpipe_linked_entry`, the same entry
+/// under an ordinary (mangled, so per-crate) Rust name: a program that links
+/// several plugin crates as Rust libraries (a fuzzer, an embedding
+/// application) registers each through its own `mmpipe_linked_entry`. The
+/// unmangled symbols of statically linked plugins would collide, so a plugin
+/// crate that wants to be linkable declares a cargo feature (that such
+/// programs turn on) and names it, to leave the symbol out under it:
+///
+/// ```ignore
+/// mmpipe_plugin_api::export_plugin! {
+///     name: "my-plugin",
+///     version: env!("CARGO_PKG_VERSION"),
+///     operators: [Brighten],
+///     unmangled_entry_unless: "linked",
+/// }
+/// ```
 #[macro_export]
 macro_rules! export_plugin {
     (name: $name:expr, version: $version:expr, operators: [$($op:expr),* $(,)?] $(,)?) => {
+        $crate::export_plugin!(@linked $name, $version, [$($op),*]);
+
         /// The plugin entry point (see `mmpipe_plugin_api::abi`).
         #[unsafe(no_mangle)]
         pub extern "C" fn mmpipe_plugin_entry() -> *const $crate::abi::PluginHeader {
+            mmpipe_linked_entry()
+        }
+    };
+    (
+        name: $name:expr,
+        version: $version:expr,
+        operators: [$($op:expr),* $(,)?],
+        unmangled_entry_unless: $feature:literal $(,)?
+    ) => {
+        $crate::export_plugin!(@linked $name, $version, [$($op),*]);
+
+        /// The plugin entry point (see `mmpipe_plugin_api::abi`).
+        #[cfg(not(feature = $feature))]
+        #[unsafe(no_mangle)]
+        pub extern "C" fn mmpipe_plugin_entry() -> *const $crate::abi::PluginHeader {
+            mmpipe_linked_entry()
+        }
+    };
+    (@linked $name:expr, $version:expr, [$($op:expr),*]) => {
+        /// This plugin's entry point under a crate-local name (see
+        /// `mmpipe_plugin_api::export_plugin!`).
+        pub extern "C" fn mmpipe_linked_entry() -> *const $crate::abi::PluginHeader {
             static PLUGIN: ::std::sync::OnceLock<$crate::operator::ExportedPlugin> = ::std::sync::OnceLock::new();
             fn build() -> $crate::operator::ExportedPlugin {
                 $crate::operator::ExportedPlugin::new(

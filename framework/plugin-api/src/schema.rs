@@ -130,6 +130,10 @@ pub struct PortSpec {
     /// Outputs only: an enum parameter whose value names the output format
     /// (`"gray8"`, `"grayf32"`, ...; `"same"` defers to `same_format_as`).
     pub format_param: Option<String>,
+    /// Outputs only: the image has the width and height of this input port.
+    /// The host refuses an output of any other size, so a faulty operator
+    /// cannot hand a wrongly sized image to the next one.
+    pub same_size_as: Option<String>,
 }
 
 impl PortSpec {
@@ -162,6 +166,7 @@ impl PortSpec {
             optional: false,
             same_format_as: None,
             format_param: None,
+            same_size_as: None,
         }
     }
 
@@ -181,6 +186,13 @@ impl PortSpec {
     /// so the host can check formats along the graph before running.
     pub fn same_format_as(mut self, input: &str) -> Self {
         self.same_format_as = Some(input.to_string());
+        self
+    }
+
+    /// Declares that an output image has the width and height of input
+    /// port `input`; the host checks it when the output is allocated.
+    pub fn same_size_as(mut self, input: &str) -> Self {
+        self.same_size_as = Some(input.to_string());
         self
     }
 
@@ -641,6 +653,7 @@ fn json_ports(out: &mut String, ports: &[PortSpec]) {
         for (key, v) in [
             ("same_format_as", &p.same_format_as),
             ("format_param", &p.format_param),
+            ("same_size_as", &p.same_size_as),
         ] {
             if let Some(v) = v {
                 out.push(',');

@@ -307,6 +307,24 @@ unsafe fn decode_at(raw: &RawValue, depth: usize) -> Result<Value, String> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn values_write_as_json_for_path_files() {
+        let v = Value::Table(vec![
+            ("status".into(), Value::Str("re\"ached".into())),
+            (
+                "points".into(),
+                Value::List(vec![Value::List(vec![Value::Int(1), Value::Int(-2)])]),
+            ),
+            ("length".into(), Value::Float(2.0)),
+            ("nan".into(), Value::Float(f64::NAN)),
+            ("ok".into(), Value::Bool(true)),
+        ]);
+        assert_eq!(
+            v.to_json(),
+            r#"{"status":"re\"ached","points":[[1,-2]],"length":2.0,"nan":null,"ok":true}"#
+        );
+    }
     use super::*;
 
     #[test]

@@ -73,6 +73,7 @@ impl Operator for DistanceTransform {
         .input(PortSpec::image("image", &[PixelFormat::Gray8]).doc("Binary image: non-zero pixels are true"))
         .output(
             PortSpec::image("image", &[PixelFormat::GrayF32])
+                .same_size_as("image")
                 .doc("Distance to the nearest target pixel, in pixels (0 on targets, +inf when there is none)"),
         )
         .param(
@@ -219,4 +220,5 @@ mmpipe_plugin_api::export_plugin! {
     name: "distance",
     version: env!("CARGO_PKG_VERSION"),
     operators: [DistanceTransform, DeltaP],
+    unmangled_entry_unless: "linked",
 }

@@ -62,6 +62,7 @@ impl Operator for Gaussian {
             .output(
                 PortSpec::image("image", &PixelFormat::ALL)
                     .same_format_as("image")
+                    .same_size_as("image")
                     .format_param("output")
                     .doc("Smoothed image, same size; its format is set by `output`"),
             )
@@ -204,6 +205,7 @@ impl Operator for Variance {
         )
         .output(
             PortSpec::image("image", &[PixelFormat::GrayF32])
+                .same_size_as("image")
                 .doc("Local variance, same size, grayf32, in squared grey levels"),
         )
         .param(
@@ -243,6 +245,7 @@ mmpipe_plugin_api::export_plugin! {
     name: "filters",
     version: env!("CARGO_PKG_VERSION"),
     operators: [Gaussian, Variance],
+    unmangled_entry_unless: "linked",
 }
 
 #[cfg(test)]

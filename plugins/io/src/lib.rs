@@ -303,6 +303,7 @@ mmpipe_plugin_api::export_plugin! {
     name: "io",
     version: env!("CARGO_PKG_VERSION"),
     operators: [Load, Save],
+    unmangled_entry_unless: "linked",
 }
 
 #[cfg(test)]

@@ -71,6 +71,7 @@ fn schema(name: &str, summary: &str, formula: &str) -> OpSchema {
         .output(
             PortSpec::image("image", &PixelFormat::ALL)
                 .same_format_as("image")
+                .same_size_as("image")
                 .doc("Result, in the input's format and size"),
         )
         .param(se_param())
@@ -386,6 +387,7 @@ impl Operator for Laplacian {
         ))
         .output(
             PortSpec::image("image", &[PixelFormat::GrayF32])
+                .same_size_as("image")
                 .doc("The Laplacian Lambda (grayf32), the size of `image`"),
         );
         gradient_laplacian_ports(schema, false)
@@ -412,6 +414,7 @@ mmpipe_plugin_api::export_plugin! {
     name: "morphology",
     version: env!("CARGO_PKG_VERSION"),
     operators: [Erode, Dilate, Opening, Closing, TopHat, BlackHat, Gradient, Laplacian],
+    unmangled_entry_unless: "linked",
 }
 
 #[cfg(test)]

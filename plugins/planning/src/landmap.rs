@@ -685,6 +685,7 @@ impl Operator for Landmap {
         )
         .output(
             PortSpec::image("image", &[PixelFormat::Gray8])
+                .same_size_as("map")
                 .doc("Land map, gray8: 0 on obstacles, min(255, k*step) where iteration k first covers the pixel, 255 if never"),
         )
         .param(

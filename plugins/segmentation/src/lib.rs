@@ -141,7 +141,11 @@ impl Operator for SymbolMap {
             PortSpec::image("laplacian", &[PixelFormat::GrayF32])
                 .doc("Morphological Laplacian Lambda (Eq. 5)."),
         )
-        .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("The symbol map: 0, 128 or 255."))
+        .output(
+            PortSpec::image("image", &[PixelFormat::Gray8])
+                .same_size_as("gradient")
+                .doc("The symbol map: 0, 128 or 255."),
+        )
         .output(PortSpec::scalar("mgt").doc("The threshold MGT that was used."))
         .param(
             ParamSpec::new(
@@ -243,7 +247,7 @@ impl Operator for BinarizeSymbols {
             )
             .input(PortSpec::image("symbols", &[PixelFormat::Gray8]).doc("A symbol map (0, 128, 255)."))
             .input(PortSpec::scalar("mgt").optional().doc("The threshold MGT; needed by rule \"paper\"."))
-            .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("Binary image: 255 true, 0 false."))
+            .output(PortSpec::image("image", &[PixelFormat::Gray8]).same_size_as("symbols").doc("Binary image: 255 true, 0 false."))
             .param(
                 ParamSpec::enumeration("rule", &["paper", "edges", "bright", "dark"])
                     .default("edges")
@@ -318,7 +322,11 @@ impl Operator for Boundary {
                  to compare an edge map with.",
             )
             .input(PortSpec::image("mask", &[PixelFormat::Gray8]).doc("Binary mask (non-zero = true)."))
-            .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("Boundary: 255 on it, 0 elsewhere."))
+            .output(
+                PortSpec::image("image", &[PixelFormat::Gray8])
+                    .same_size_as("mask")
+                    .doc("Boundary: 255 on it, 0 elsewhere."),
+            )
             .param(
                 ParamSpec::int("connectivity", Some(4), Some(8))
                     .default(8)
@@ -347,6 +355,7 @@ mmpipe_plugin_api::export_plugin! {
     name: "segmentation",
     version: env!("CARGO_PKG_VERSION"),
     operators: [SymbolMap, BinarizeSymbols, Boundary],
+    unmangled_entry_unless: "linked",
 }
 
 #[cfg(test)]
