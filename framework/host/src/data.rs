@@ -4,60 +4,70 @@
 //! padded to 64 bytes: plugins write into them through the ABI and read them
 //! as borrowed views, and no buffer is ever freed by a plugin's allocator.
 //! Values are reference-counted so that an intermediate is freed as soon as
-//! its last consumer has run.
+//! its last consumer has run; a freed buffer goes back to the host's
+//! [`crate::pool`] for the next image of its size class.
 
+use crate::pool::{Block, BufferPool};
 use mmpipe_plugin_api::abi::RawImage;
 use mmpipe_plugin_api::{AnyImage, ImageView, OwnedImage, PixelFormat, Value};
-use std::alloc::Layout;
-use std::ptr::NonNull;
+use std::mem::ManuallyDrop;
 use std::sync::Arc;
 
 /// Alignment of image buffers and of their row strides, in bytes.
-pub const ROW_ALIGN: usize = 64;
+pub const ROW_ALIGN: usize = crate::pool::ALIGN;
 
 /// A zero-initialised, aligned byte buffer.
+///
+/// Large buffers come from a [`BufferPool`] (the process's pool unless
+/// told otherwise) and go back to it when dropped, so the next image of
+/// the same size class reuses the memory instead of faulting in new pages.
 pub struct AlignedBuf {
-    ptr: NonNull<u8>,
+    block: ManuallyDrop<Block>,
     len: usize,
+    /// The pool the block goes back to, when it is a pooled size.
+    home: Option<&'static BufferPool>,
 }
 
-// SAFETY: `AlignedBuf` owns its allocation exclusively, like `Vec<u8>`.
-unsafe impl Send for AlignedBuf {}
-// SAFETY: shared references only allow reads.
-unsafe impl Sync for AlignedBuf {}
-
 impl AlignedBuf {
-    /// Allocates `len` zero bytes; `None` when the allocation fails.
+    /// `len` zero bytes from the process's pool; `None` when the
+    /// allocation fails.
     pub fn zeroed(len: usize) -> Option<Self> {
-        let layout = Layout::from_size_align(len.max(1), ROW_ALIGN).ok()?;
-        // SAFETY: the layout has a non-zero size.
-        let ptr = unsafe { std::alloc::alloc_zeroed(layout) };
-        NonNull::new(ptr).map(|ptr| AlignedBuf { ptr, len })
+        Self::zeroed_in(BufferPool::global(), len)
+    }
+
+    /// `len` zero bytes from `pool`; `None` when the allocation fails.
+    pub fn zeroed_in(pool: &'static BufferPool, len: usize) -> Option<Self> {
+        let (block, pooled) = pool.take(len)?;
+        Some(AlignedBuf {
+            block: ManuallyDrop::new(block),
+            len,
+            home: pooled.then_some(pool),
+        })
     }
 
     /// The bytes.
     pub fn as_slice(&self) -> &[u8] {
-        // SAFETY: `ptr` owns `len` initialised (zeroed, then written) bytes.
-        unsafe { std::slice::from_raw_parts(self.ptr.as_ptr(), self.len) }
+        self.block.bytes(self.len)
     }
 
     /// The bytes, writable.
     pub fn as_mut_slice(&mut self) -> &mut [u8] {
-        // SAFETY: as above, and `&mut self` is unique.
-        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
+        self.block.bytes_mut(self.len)
     }
 
     pub(crate) fn as_mut_ptr(&mut self) -> *mut u8 {
-        self.ptr.as_ptr()
+        self.block.as_ptr()
     }
 }
 
 impl Drop for AlignedBuf {
     fn drop(&mut self) {
-        let layout =
-            Layout::from_size_align(self.len.max(1), ROW_ALIGN).expect("layout was valid at allocation");
-        // SAFETY: allocated in `zeroed` with this very layout.
-        unsafe { std::alloc::dealloc(self.ptr.as_ptr(), layout) }
+        // SAFETY: `block` is never used again after this.
+        let block = unsafe { ManuallyDrop::take(&mut self.block) };
+        match self.home {
+            Some(pool) => pool.give(block),
+            None => drop(block),
+        }
     }
 }
 
@@ -78,9 +88,20 @@ pub struct HostImage {
 }
 
 impl HostImage {
-    /// Allocates a zeroed image; `None` when memory is exhausted or the size
+    /// Allocates a zeroed image (reusing a freed buffer of the process's
+    /// pool when one fits); `None` when memory is exhausted or the size
     /// overflows.
     pub fn zeroed(format: PixelFormat, width: usize, height: usize) -> Option<Self> {
+        Self::zeroed_in(BufferPool::global(), format, width, height)
+    }
+
+    /// [`HostImage::zeroed`] drawing from `pool`.
+    pub fn zeroed_in(
+        pool: &'static BufferPool,
+        format: PixelFormat,
+        width: usize,
+        height: usize,
+    ) -> Option<Self> {
         let row = width.checked_mul(format.bytes_per_pixel())?;
         let stride = row.checked_add(ROW_ALIGN - 1)? / ROW_ALIGN * ROW_ALIGN;
         let len = stride.checked_mul(height)?;
@@ -89,7 +110,7 @@ impl HostImage {
             width,
             height,
             stride,
-            buf: AlignedBuf::zeroed(len)?,
+            buf: AlignedBuf::zeroed_in(pool, len)?,
         })
     }
 
@@ -243,6 +264,23 @@ mod tests {
         let owned = OwnedImage::GrayF32(Image::from_vec(3, 2, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.5]));
         let host = HostImage::from_owned(&owned).unwrap();
         assert_eq!(host.to_owned_image(), owned);
+    }
+
+    #[test]
+    fn a_freed_image_buffer_is_reused_zeroed() {
+        let pool: &'static BufferPool = Box::leak(Box::new(BufferPool::new(1 << 24)));
+        let mut a = HostImage::zeroed_in(pool, PixelFormat::Gray8, 300, 200).unwrap();
+        let ptr = a.raw().data;
+        a.buf.as_mut_slice().fill(7);
+        drop(a);
+        let b = HostImage::zeroed_in(pool, PixelFormat::Gray8, 300, 200).unwrap();
+        assert_eq!(b.raw_readonly().data, ptr, "same memory");
+        assert!(b.buf.as_slice().iter().all(|&x| x == 0), "cleared");
+        assert_eq!(b.byte_len(), 320 * 200);
+        let s = pool.stats();
+        assert_eq!((s.allocated, s.reused), (1, 1));
+        drop(b);
+        assert_eq!(pool.stats().idle_buffers, 1);
     }
 
     #[test]
