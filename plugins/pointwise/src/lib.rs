@@ -1,10 +1,12 @@
 //! # mmpipe-pointwise
 //!
-//! The pointwise plugin: `threshold` (a fixed value or Otsu's method) and
-//! `invert`. Both look at one pixel at a time; they exist as operators so
-//! that pipelines can binarize and complement images between morphological
-//! steps (the improved land map of Table 3 binarizes by Otsu or a fixed
-//! threshold; obstacle maps are complements of free-space maps).
+//! The pointwise plugin: `threshold` (a fixed value or Otsu's method),
+//! `invert` and `combine`. Each looks at one pixel at a time; they exist as
+//! operators so that pipelines can merge, binarize and complement images
+//! between morphological steps (the improved land map of Table 3 merges its
+//! cues into one image with `combine`, step 3, and binarizes it by Otsu or
+//! a fixed threshold, step 4; obstacle maps are complements of free-space
+//! maps).
 //!
 //! Conventions follow OpenCV and scikit-image, stated in each schema:
 //!
@@ -20,9 +22,15 @@
 //!   the centre of the chosen bin.
 //! * `invert`: `255 − x`, `65535 − x`, and `1 − x` for floats (the
 //!   `skimage.util.invert` convention for floats, which assumes `[0, 1]`).
+//! * `combine`: `Σ wᵢ·n(xᵢ) + bias` over up to four images, a generalised
+//!   `cv2.addWeighted`, each image optionally normalised by its maximum or
+//!   its range first (see [`combine`]).
 #![forbid(unsafe_code)]
 
+pub mod combine;
 pub mod otsu;
+
+pub use combine::Combine;
 
 use mmpipe_plugin_api::{
     AnyImage, ChoiceVariant, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat,
@@ -86,6 +94,7 @@ impl Operator for Threshold {
         )
         .output(
             PortSpec::image("image", &[PixelFormat::Gray8])
+                .same_size_as("image")
                 .doc("Binary image: 255 above the threshold, 0 elsewhere (the reverse with `invert`)"),
         )
         .output(
@@ -193,6 +202,7 @@ impl Operator for Invert {
         .output(
             PortSpec::image("image", &PixelFormat::ALL)
                 .same_format_as("image")
+                .same_size_as("image")
                 .doc("The complement, in the input's format and size"),
         )
     }
@@ -222,8 +232,12 @@ fn invert_into<T: mmpipe_plugin_api::Pixel>(
 mmpipe_plugin_api::export_plugin! {
     name: "pointwise",
     version: env!("CARGO_PKG_VERSION"),
-    operators: [Threshold, Invert],
+    operators: [Threshold, Invert, Combine],
+    unmangled_entry_unless: "linked",
 }
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod combine_tests;

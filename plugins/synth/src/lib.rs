@@ -7,6 +7,12 @@
 //! image and the exact object mask. Everything derives from a seed through a
 //! fixed pseudo-random generator, so the same parameters give the same
 //! pixels on every machine.
+//!
+//! The `room` operator ([`room`]) draws the other world the paper works on:
+//! a room seen from above with dark obstacles, uneven lighting and noise,
+//! with its exact obstacle map, for the improved land map (Table 3, Fig. 4a).
+
+pub mod room;
 
 use mmpipe_plugin_api::{Image, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext};
 
@@ -254,7 +260,8 @@ impl Operator for Scene {
 mmpipe_plugin_api::export_plugin! {
     name: "synth",
     version: env!("CARGO_PKG_VERSION"),
-    operators: [Scene],
+    operators: [Scene, room::RoomOp],
+    unmangled_entry_unless: "linked",
 }
 
 #[cfg(test)]
