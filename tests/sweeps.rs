@@ -173,3 +173,134 @@ fn ranges_expand_inclusively() {
         .collect();
     assert_eq!(values, ["0", "10", "20", "30"]);
 }
+
+#[test]
+fn the_trials_are_charted_beside_the_table() {
+    let dir = temp_dir("sweep-charts");
+    let (code, _, err) = run(mmpipe()
+        .args(["run", "pipelines/mgt.toml", "--output-dir"])
+        .arg(&dir));
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.join("mgt-trials.csv").is_file());
+    let svg = std::fs::read_to_string(dir.join("mgt-trials.svg")).unwrap();
+    for label in [
+        "symbols.threshold.fraction_of_max",
+        "score.delta_p",
+        "mgt:",
+        "best: 0.4",
+    ] {
+        assert!(svg.contains(label), "`{label}` missing from the chart");
+    }
+    // One dot per trial (the mgt sweep has 12), in the trials' colour.
+    assert_eq!(svg.matches("r=\"4\" opacity=\"1\" fill=\"#1F77B4\"").count(), 12);
+    let png = crate::support::digest(&dir.join("mgt-trials.png"));
+    assert!(png.contains(" 800x500 "), "{png}");
+}
+
+#[test]
+fn keep_all_writes_every_trial_and_columns_extend_the_table() {
+    let (plugins, dir) = setup("sweep-keep-all");
+    let pipeline = PIPELINE
+        .replace("path = \"best.png\"", "path = \"bright-{value}.png\"")
+        .replace(
+            "table = \"trials\"",
+            "table = \"trials\"\nkeep = \"all\"\ncolumns = [\"stats.corners.status\", \"stats.mean\"]",
+        )
+        .replace("values = [10, 40, 20, 40]", "values = [10, 40, 20]");
+    std::fs::write(dir.join("p.toml"), &pipeline).unwrap();
+    let (code, out, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .args(["run", "--profile"])
+        .arg(dir.join("p.toml")));
+    assert_eq!(code, 0, "{err}");
+    // One picture per trial, each the smoothed scene brightened by its value.
+    let base = {
+        let (code, _, err) = run(mmpipe()
+            .arg("--plugin-dir")
+            .arg(&plugins)
+            .args(["run", "--set", "sweep.values=[0]", "--output-dir"])
+            .arg(dir.join("base"))
+            .arg(dir.join("p.toml")));
+        assert_eq!(code, 0, "{err}");
+        read_image(&dir.join("base/bright-0.png"))
+    };
+    for amount in [10.0, 40.0, 20.0] {
+        let img = read_image(&dir.join(format!("out/bright-{amount}.png")));
+        assert!(img
+            .data
+            .iter()
+            .zip(&base.data)
+            .all(|(b, a)| *b == (a + amount).min(255.0)));
+    }
+    let count = |node: &str| {
+        err.lines()
+            .filter(|l| l.split_whitespace().next() == Some(node))
+            .count()
+    };
+    assert_eq!(
+        (count("smooth"), count("bright"), count("save")),
+        (1, 3, 3),
+        "{err}"
+    );
+    let csv = std::fs::read_to_string(dir.join("out/trials.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows[0], "amount,stats.mean,best,stats.corners.status,stats.mean");
+    assert!(
+        rows[1].starts_with("10,") && rows[1].contains(",0,reached,"),
+        "{csv}"
+    );
+    assert!(
+        rows[2].contains(",1,reached,"),
+        "the brightest trial is best:\n{csv}"
+    );
+    assert!(out.contains("stats.corners.status"), "{out}");
+    let md = std::fs::read_to_string(dir.join("out/trials.md")).unwrap();
+    assert!(
+        md.starts_with("| amount | stats.mean | stats.corners.status | stats.mean |\n|---|---|---|---|\n"),
+        "{md}"
+    );
+
+    // Every trial writes, so a path without {value} would be overwritten.
+    std::fs::write(
+        dir.join("p.toml"),
+        pipeline.replace("bright-{value}.png", "bright.png"),
+    )
+    .unwrap();
+    let (code, _, err) = run(mmpipe()
+        .arg("--plugin-dir")
+        .arg(&plugins)
+        .arg("validate")
+        .arg(dir.join("p.toml")));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("with keep = \"all\" every trial writes, but `save.path`") && err.contains("p.toml:"),
+        "{err}"
+    );
+    for (from, to, message) in [
+        (
+            "keep = \"all\"",
+            "keep = \"every\"",
+            "keep \"every\" is neither \"best\" nor \"all\"",
+        ),
+        (
+            "\"stats.corners.status\"",
+            "\"stats.corners\"",
+            "column `stats.corners` reads a path output",
+        ),
+        (
+            "\"stats.corners.status\"",
+            "\"stats.nothing\"",
+            "column `stats.nothing` names no output",
+        ),
+    ] {
+        std::fs::write(dir.join("p.toml"), pipeline.replace(from, to)).unwrap();
+        let (code, _, err) = run(mmpipe()
+            .arg("--plugin-dir")
+            .arg(&plugins)
+            .arg("validate")
+            .arg(dir.join("p.toml")));
+        assert_eq!(code, 2, "{to}: {err}");
+        assert!(err.contains(message), "{to}: {err}");
+    }
+}

@@ -128,6 +128,10 @@ pub fn run_json(out: &RunOutput) -> serde_json::Value {
                 "metric": t.metric,
                 "error": t.error,
                 "wall_ms": ms(t.wall),
+                "columns": s.columns.iter().zip(&t.columns).map(|(name, v)| (
+                    name.clone(),
+                    v.as_ref().map_or(serde_json::Value::Null, mmpipe_host::schema_json::value_to_json),
+                )).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
         })
     });

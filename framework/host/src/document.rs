@@ -268,6 +268,12 @@ pub struct SweepDecl {
     pub goal: Option<(String, Span)>,
     /// File stem of the trials table.
     pub table: Option<(String, Span)>,
+    /// `"best"` (the default: writers run once, on the best trial) or
+    /// `"all"` (every trial runs its writers, whose paths hold `{value}`).
+    pub keep: Option<(String, Span)>,
+    /// `columns = ["node.port", "node.port.field", ...]`: more columns of the
+    /// trials table, from scalar outputs or fields of table/path outputs.
+    pub columns: Option<SValue>,
 }
 
 /// A pipeline file as written.
@@ -506,8 +512,12 @@ fn parse_sweep(value: &SValue, problems: &mut Vec<Problem>) -> Option<SweepDecl>
         metric: None,
         goal: None,
         table: None,
+        keep: None,
+        columns: None,
     };
-    const KEYS: [&str; 6] = ["param", "values", "range", "metric", "goal", "table"];
+    const KEYS: [&str; 8] = [
+        "param", "values", "range", "metric", "goal", "table", "keep", "columns",
+    ];
     for (key, v) in entries {
         match key.name.as_str() {
             "param" => decl.param = expect_string(v, "`param`", problems),
@@ -516,6 +526,8 @@ fn parse_sweep(value: &SValue, problems: &mut Vec<Problem>) -> Option<SweepDecl>
             "metric" => decl.metric = expect_string(v, "`metric`", problems),
             "goal" => decl.goal = expect_string(v, "`goal`", problems),
             "table" => decl.table = expect_string(v, "`table`", problems),
+            "keep" => decl.keep = expect_string(v, "`keep`", problems),
+            "columns" => decl.columns = Some(v.clone()),
             other => {
                 let mut p = Problem::error(
                     "mmpipe::unknown_key",

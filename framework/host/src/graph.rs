@@ -99,6 +99,24 @@ pub struct Sweep {
     pub goal: Goal,
     /// File stem of the trials table (`<output_dir>/<table>.csv` and `.md`).
     pub table: String,
+    /// Every trial runs its writers (`keep = "all"`, with `{value}` in their
+    /// paths), instead of the writers running once on the best trial.
+    pub keep_all: bool,
+    /// More columns of the trials table.
+    pub columns: Vec<SweepColumn>,
+}
+
+/// A column of a sweep's trials table beyond the value and the metric.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepColumn {
+    /// As written: `node.port` or `node.port.field`.
+    pub name: String,
+    /// The producing node.
+    pub node: usize,
+    /// Its output port.
+    pub port: usize,
+    /// For a table or path output, the field shown.
+    pub field: Option<String>,
 }
 
 impl Graph {

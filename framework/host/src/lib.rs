@@ -9,7 +9,9 @@
 //!   ([`diagnostic`]);
 //! * [`graph`] plans the run (order, last uses);
 //! * [`exec`] runs it on one thread pool shared with the plugins, with
-//!   host-owned buffers ([`data`]) and atomic file output ([`atomic`]).
+//!   host-owned buffers ([`data`], recycled through [`pool`]) and atomic
+//!   file output ([`atomic`]);
+//! * [`sweep`] runs parameter sweeps, and [`plot`] charts their trials.
 #![deny(missing_docs)]
 
 pub mod atomic;
@@ -19,6 +21,8 @@ pub mod document;
 pub mod exec;
 pub mod graph;
 pub mod loader;
+pub mod plot;
+pub mod pool;
 pub mod schema_json;
 pub mod sweep;
 pub mod validate;
@@ -28,4 +32,5 @@ pub use diagnostic::{Problem, Sources};
 pub use exec::{RunError, RunOutput, Runtime};
 pub use graph::{Graph, Plan};
 pub use loader::{Registry, SearchPath};
+pub use pool::{BufferPool, PoolStats};
 pub use validate::{load_file, load_text, Checked, LoadOptions};

@@ -11,7 +11,13 @@
 //!
 //! Only the best trial's outputs are kept between trials (a streaming
 //! argmin), so memory does not grow with the number of trials. Every trial
-//! is reported in a table, printed and written as CSV and Markdown.
+//! is reported in a table, printed and written as CSV and Markdown, with
+//! any extra `columns` the sweep asks for (scalars, or fields of table and
+//! path outputs such as a planner's `status` and `length`).
+//!
+//! With `keep = "all"` part 3 disappears: every trial runs its writers too,
+//! with `{value}` in their paths replaced by the trial's value, so that a
+//! sweep can leave one picture per trial (the paper's Fig. 5).
 
 use crate::atomic::write_atomic;
 use crate::data::Data;
@@ -33,6 +39,8 @@ pub struct Trial {
     pub wall: Duration,
     /// Why the trial failed.
     pub error: Option<String>,
+    /// The extra columns' values ([`SweepReport::columns`]), when known.
+    pub columns: Vec<Option<Value>>,
 }
 
 /// Every trial of a sweep and the one chosen.
@@ -44,6 +52,8 @@ pub struct SweepReport {
     pub metric: String,
     /// Minimize or maximize.
     pub goal: Goal,
+    /// Names of the extra columns (`node.port` or `node.port.field`).
+    pub columns: Vec<String>,
     /// Trials in sweep order.
     pub trials: Vec<Trial>,
     /// Index of the best trial.
@@ -59,6 +69,17 @@ impl SweepReport {
         }
     }
 
+    /// The extra columns of one trial as text (empty when unknown).
+    fn column_texts(&self, t: &Trial) -> Vec<String> {
+        (0..self.columns.len())
+            .map(|c| match t.columns.get(c).cloned().flatten() {
+                Some(Value::Float(x)) => format!("{x:.6}"),
+                Some(v) => Self::value_text(&v),
+                None => String::new(),
+            })
+            .collect()
+    }
+
     fn value_text(v: &Value) -> String {
         match v {
             Value::Str(s) => s.clone(),
@@ -68,16 +89,26 @@ impl SweepReport {
 
     /// The trials as CSV: value, metric, best (1 for the chosen trial).
     pub fn to_csv(&self) -> String {
-        let mut s = format!("{},{},best\n", self.column, self.metric);
-        for (i, t) in self.trials.iter().enumerate() {
-            let value = Self::value_text(&t.value);
-            let value = if value.contains([',', '"']) {
+        let quote = |value: String| {
+            if value.contains([',', '"', '\n']) {
                 format!("\"{}\"", value.replace('"', "\"\""))
             } else {
                 value
-            };
+            }
+        };
+        let mut s = format!("{},{},best", self.column, self.metric);
+        for c in &self.columns {
+            let _ = write!(s, ",{}", quote(c.clone()));
+        }
+        s.push('\n');
+        for (i, t) in self.trials.iter().enumerate() {
+            let value = quote(Self::value_text(&t.value));
             let metric = t.metric.map(|m| format!("{m}")).unwrap_or_default();
-            let _ = writeln!(s, "{value},{metric},{}", u8::from(Some(i) == self.best));
+            let _ = write!(s, "{value},{metric},{}", u8::from(Some(i) == self.best));
+            for c in self.column_texts(t) {
+                let _ = write!(s, ",{}", quote(c));
+            }
+            s.push('\n');
         }
         s
     }
@@ -88,14 +119,27 @@ impl SweepReport {
             Goal::Minimize => "lowest",
             Goal::Maximize => "highest",
         };
-        let mut s = format!("| {} | {} |\n|---|---|\n", self.column, self.metric);
+        let mut s = format!("| {} | {} |", self.column, self.metric);
+        for c in &self.columns {
+            let _ = write!(s, " {c} |");
+        }
+        s.push_str("\n|---|---|");
+        s.push_str(&"---|".repeat(self.columns.len()));
+        s.push('\n');
         for (i, t) in self.trials.iter().enumerate() {
-            let (value, metric) = (Self::value_text(&t.value), Self::metric_text(t.metric));
-            if Some(i) == self.best {
-                let _ = writeln!(s, "| **{value}** | **{metric}** |");
-            } else {
-                let _ = writeln!(s, "| {value} | {metric} |");
+            let mut cells = vec![Self::value_text(&t.value), Self::metric_text(t.metric)];
+            cells.extend(self.column_texts(t));
+            let bold = Some(i) == self.best;
+            s.push('|');
+            for c in cells {
+                let c = c.replace('|', "\\|");
+                if bold {
+                    let _ = write!(s, " **{c}** |");
+                } else {
+                    let _ = write!(s, " {c} |");
+                }
             }
+            s.push('\n');
         }
         match self.best {
             Some(b) => {
@@ -121,16 +165,37 @@ impl SweepReport {
             .max()
             .unwrap_or(0)
             .max(self.column.len());
-        let mut s = format!("{:<width$}  {:>12}  {:>9}\n", self.column, self.metric, "wall ms");
+        let widths: Vec<usize> = self
+            .columns
+            .iter()
+            .enumerate()
+            .map(|(c, name)| {
+                self.trials
+                    .iter()
+                    .map(|t| self.column_texts(t)[c].len())
+                    .max()
+                    .unwrap_or(0)
+                    .max(name.len())
+            })
+            .collect();
+        let mut s = format!("{:<width$}  {:>12}  {:>9}", self.column, self.metric, "wall ms");
+        for (name, w) in self.columns.iter().zip(&widths) {
+            let _ = write!(s, "  {name:>w$}");
+        }
+        s.push('\n');
         for (i, t) in self.trials.iter().enumerate() {
             let mark = if Some(i) == self.best { "  <- best" } else { "" };
-            let _ = writeln!(
+            let _ = write!(
                 s,
-                "{:<width$}  {:>12}  {:>9.1}{mark}",
+                "{:<width$}  {:>12}  {:>9.1}",
                 Self::value_text(&t.value),
                 Self::metric_text(t.metric),
                 t.wall.as_secs_f64() * 1e3
             );
+            for (text, w) in self.column_texts(t).iter().zip(&widths) {
+                let _ = write!(s, "  {text:>w$}");
+            }
+            let _ = writeln!(s, "{mark}");
             if let Some(e) = &t.error {
                 let _ = writeln!(s, "{:<width$}  {e}", "");
             }
@@ -141,6 +206,58 @@ impl SweepReport {
 
 /// Outputs by node and port.
 type Values = Vec<Vec<Option<Data>>>;
+
+/// A trial's value as it goes into file names: `{value}` in a writer's path
+/// becomes this (`0.05`, `square_5`), with characters that are awkward in
+/// file names replaced.
+pub fn trial_file_text(value: &Value) -> String {
+    let text = match value {
+        Value::Str(s) => s.clone(),
+        other => other.to_string(),
+    };
+    text.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// A writer's parameters with `{value}` in its output paths replaced.
+fn with_trial_paths(node: &crate::graph::Node, text: &str) -> Vec<(String, Value)> {
+    node.params
+        .iter()
+        .map(|(name, v)| {
+            let is_output = node
+                .op
+                .schema
+                .find_param(name)
+                .is_some_and(|p| p.ty == mmpipe_plugin_api::ParamType::OutputPath);
+            match v {
+                Value::Str(path) if is_output => (name.clone(), Value::Str(path.replace("{value}", text))),
+                other => (name.clone(), other.clone()),
+            }
+        })
+        .collect()
+}
+
+/// The value of an extra column in a trial's outputs.
+fn column_value(values: &Values, column: &crate::graph::SweepColumn) -> Option<Value> {
+    match values[column.node][column.port].as_ref()? {
+        Data::Scalar(x) => Some(Value::Float(*x)),
+        Data::Value(v) => {
+            let field = column.field.as_deref()?;
+            match v.as_ref() {
+                Value::Table(entries) => entries.iter().find(|(k, _)| k == field).map(|(_, v)| v.clone()),
+                _ => None,
+            }
+        }
+        _ => None,
+    }
+}
 
 fn better(goal: Goal, candidate: f64, best: f64) -> bool {
     match goal {
@@ -208,7 +325,7 @@ fn run_with(
     // at the end on the best trial.
     let mut finals = vec![false; n];
     for i in 0..n {
-        if downstream[i] && writers[i] {
+        if !sweep.keep_all && downstream[i] && writers[i] {
             for (j, d) in graph.descendants(i).into_iter().enumerate() {
                 finals[j] |= d;
             }
@@ -235,6 +352,11 @@ fn run_with(
     // Part 2: the trials.
     let mut keep = ports_read_by(graph, &finals);
     keep[sweep.metric.0][sweep.metric.1] = true;
+    for c in &sweep.columns {
+        keep[c.node][c.port] = true;
+    }
+    // Measuring writes nothing, so trials skip the writers then.
+    let trial_nodes: Vec<bool> = (0..n).map(|i| trial_nodes[i] && (write || !writers[i])).collect();
     let mut trials = Vec::with_capacity(sweep.values.len());
     // (trial, metric, the trial's outputs that the writers read)
     let mut best: Option<(usize, f64, Values)> = None;
@@ -251,6 +373,14 @@ fn run_with(
             params: vec![None; n],
         };
         job.params[sweep.node] = Some(params);
+        if sweep.keep_all {
+            let text = trial_file_text(value);
+            for (i, node) in graph.nodes.iter().enumerate() {
+                if trial_nodes[i] && writers[i] {
+                    job.params[i] = Some(with_trial_paths(node, &text));
+                }
+            }
+        }
         let started = Instant::now();
         let outcome = rt.run_part(graph, &job);
         let wall = started.elapsed();
@@ -271,11 +401,13 @@ fn run_with(
                 let error = metric
                     .is_nan()
                     .then(|| format!("metric {} is NaN", sweep.metric_name));
+                let columns = sweep.columns.iter().map(|c| column_value(&values, c)).collect();
                 trials.push(Trial {
                     value: value.clone(),
                     metric: (!metric.is_nan()).then_some(metric),
                     wall,
                     error,
+                    columns,
                 });
                 if !metric.is_nan()
                     && best
@@ -296,6 +428,7 @@ fn run_with(
                     metric: None,
                     wall,
                     error: Some(message),
+                    columns: vec![None; sweep.columns.len()],
                 });
                 first_errors.get_or_insert(errors);
             }
@@ -308,6 +441,7 @@ fn run_with(
         column: sweep.column.clone(),
         metric: sweep.metric_name.clone(),
         goal: sweep.goal,
+        columns: sweep.columns.iter().map(|c| c.name.clone()).collect(),
         trials,
         best: best.as_ref().map(|(i, _, _)| *i),
     };
@@ -335,6 +469,7 @@ fn run_with(
         })?;
         files.push(path);
     }
+    files.extend(crate::plot::write_charts(graph, sweep, &report)?);
     let Some((_, _, best_values)) = best else {
         return Err(first_errors.unwrap_or_default());
     };

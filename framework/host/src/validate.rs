@@ -11,7 +11,7 @@
 
 use crate::diagnostic::{did_you_mean, Problem, SourceId, Sources, Span};
 use crate::document::{self, Document, NodeDecl, PortSel, SKind, SValue};
-use crate::graph::{Edge, Goal, Graph, Node, Sweep};
+use crate::graph::{Edge, Goal, Graph, Node, Sweep, SweepColumn};
 use crate::loader::Registry;
 use mmpipe_plugin_api::{ParamSpec, ParamType, PixelFormat, PortKind, StructuringElement, Value};
 use std::collections::BTreeSet;
@@ -373,6 +373,8 @@ fn set_sweep(doc: &mut Document, key: &document::SKey, value: SValue, problems: 
         "metric" => string_key(&mut sweep.metric, problems),
         "goal" => string_key(&mut sweep.goal, problems),
         "table" => string_key(&mut sweep.table, problems),
+        "keep" => string_key(&mut sweep.keep, problems),
+        "columns" => sweep.columns = Some(value.clone()),
         other => problems.push(
             Problem::error(
                 "mmpipe::unknown_key",
@@ -380,7 +382,7 @@ fn set_sweep(doc: &mut Document, key: &document::SKey, value: SValue, problems: 
                 key.span,
                 "unknown key",
             )
-            .with_help("[sweep] takes param, values, range, metric, goal, table"),
+            .with_help("[sweep] takes param, values, range, metric, goal, table, keep, columns"),
         ),
     }
 }
@@ -609,6 +611,24 @@ impl Checker<'_> {
             ));
             return None;
         }
+        let keep_all = match &decl.keep {
+            None => false,
+            Some((k, _)) if k == "best" => false,
+            Some((k, _)) if k == "all" => true,
+            Some((k, span)) => {
+                self.problems.push(Problem::error(
+                    "mmpipe::sweep_keep",
+                    format!("keep \"{k}\" is neither \"best\" nor \"all\""),
+                    *span,
+                    "one of \"best\", \"all\"",
+                ));
+                return None;
+            }
+        };
+        let columns = self.sweep_columns(decl.columns.as_ref())?;
+        if keep_all && complete && !self.trial_paths_differ(node_index, decl) {
+            return None;
+        }
         (ok && complete).then(|| Sweep {
             node: node_index,
             param: spec.name.clone(),
@@ -619,7 +639,148 @@ impl Checker<'_> {
             metric_name: metric_text.clone(),
             goal,
             table,
+            keep_all,
+            columns,
         })
+    }
+
+    /// `columns = [...]`: each `node.port` names a scalar output, each
+    /// `node.port.field` a field of a table or path output.
+    fn sweep_columns(&mut self, written: Option<&SValue>) -> Option<Vec<SweepColumn>> {
+        let Some(v) = written else {
+            return Some(Vec::new());
+        };
+        let SKind::Array(items) = &v.kind else {
+            self.problems.push(Problem::error(
+                "mmpipe::sweep_columns",
+                format!(
+                    "`columns` must be a list of \"node.port\" strings, found a {}",
+                    v.type_name()
+                ),
+                v.span,
+                "expected a list",
+            ));
+            return None;
+        };
+        let mut columns = Vec::new();
+        let mut ok = true;
+        for item in items {
+            let Some(text) = item.as_str() else {
+                self.problems.push(Problem::error(
+                    "mmpipe::sweep_columns",
+                    format!("a column is a \"node.port\" string, found a {}", item.type_name()),
+                    item.span,
+                    "expected a string",
+                ));
+                ok = false;
+                continue;
+            };
+            let mut parts = text.splitn(3, '.');
+            let (node_id, port) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
+            let field = parts.next().map(str::to_string);
+            let resolved = self
+                .doc
+                .nodes
+                .iter()
+                .position(|n| n.id == node_id)
+                .and_then(|index| {
+                    let op = self.doc.nodes[index]
+                        .op
+                        .as_ref()
+                        .and_then(|(name, _)| self.registry.providers(name).first().cloned())?;
+                    let port_index = op.schema.output_index(port)?;
+                    Some((index, port_index, op.schema.outputs[port_index].kind.clone()))
+                });
+            match (resolved, &field) {
+                (Some((node, port, PortKind::Scalar)), None) => columns.push(SweepColumn {
+                    name: text.to_string(),
+                    node,
+                    port,
+                    field: None,
+                }),
+                (Some((node, port, PortKind::Table | PortKind::Path)), Some(_)) => {
+                    columns.push(SweepColumn {
+                        name: text.to_string(),
+                        node,
+                        port,
+                        field,
+                    })
+                }
+                (Some((_, _, kind)), _) => {
+                    self.problems.push(
+                        Problem::error(
+                            "mmpipe::sweep_columns",
+                            format!("column `{text}` reads a {} output", kind.name()),
+                            item.span,
+                            "not a column",
+                        )
+                        .with_help("a column is a scalar output (node.port) or a field of a table or path output (node.port.field)"),
+                    );
+                    ok = false;
+                }
+                (None, _) => {
+                    self.problems.push(Problem::error(
+                        "mmpipe::sweep_columns",
+                        format!("column `{text}` names no output of the pipeline"),
+                        item.span,
+                        "expected node.port or node.port.field",
+                    ));
+                    ok = false;
+                }
+            }
+        }
+        ok.then_some(columns)
+    }
+
+    /// With `keep = "all"` every trial runs the writers downstream of the
+    /// swept node, so each of their output paths must hold `{value}`.
+    fn trial_paths_differ(&mut self, swept: usize, decl: &document::SweepDecl) -> bool {
+        let n = self.nodes.len();
+        let mut downstream = vec![false; n];
+        downstream[swept] = true;
+        // Nodes are not sorted; iterate to a fixed point (graphs are small).
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for i in 0..n {
+                if !downstream[i] && self.nodes[i].inputs.iter().flatten().any(|e| downstream[e.node]) {
+                    downstream[i] = true;
+                    changed = true;
+                }
+            }
+        }
+        let mut ok = true;
+        for (i, node) in self.nodes.iter().enumerate() {
+            if !downstream[i] {
+                continue;
+            }
+            for spec in node
+                .op
+                .schema
+                .params
+                .iter()
+                .filter(|p| p.ty == ParamType::OutputPath)
+            {
+                let path = node.param(&spec.name).and_then(Value::as_str).unwrap_or_default();
+                if !path.contains("{value}") {
+                    let span = decl.keep.as_ref().map(|k| k.1).unwrap_or(decl.span);
+                    self.problems.push(
+                        Problem::error(
+                            "mmpipe::sweep_keep",
+                            format!(
+                                "with keep = \"all\" every trial writes, but `{}.{}` = \"{path}\" would be overwritten by each",
+                                node.id, spec.name
+                            ),
+                            span,
+                            "every trial runs its writers",
+                        )
+                        .with_help("put {value} in the file name, e.g. path = \"overlay-{value}.png\""),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        ok
     }
 
     fn range_values(&mut self, r: &SValue) -> Option<Vec<SValue>> {

@@ -44,6 +44,7 @@ pub mod maps;
 pub mod par;
 pub mod path;
 pub mod render;
+pub mod save;
 pub mod warp;
 pub mod weighted;
 
@@ -68,5 +69,7 @@ mmpipe_plugin_api::export_plugin! {
         maps::Scenario,
         render::RenderPath,
         render::Render3d,
+        save::SavePath,
     ],
+    unmangled_entry_unless: "linked",
 }
