@@ -11,10 +11,10 @@ fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
         ("filters", "gaussian, variance"),
         ("morphology", "erode, dilate, opening, closing, tophat, blackhat, gradient, laplacian"),
         ("distance", "distance_transform, delta_p"),
-        ("pointwise", "threshold, invert"),
+        ("pointwise", "threshold, invert, combine"),
         ("segmentation", "symbol_map, binarize_symbols, boundary"),
-        ("planning", "landmap, hill_climb, weighted_planner, astar, warp_perspective, load_map, load_occupancy, scenario, render_path, render_3d"),
-        ("synth", "scene"),
+        ("planning", "landmap, hill_climb, weighted_planner, astar, warp_perspective, load_map, load_occupancy, scenario, render_path, render_3d, save_path"),
+        ("synth", "scene, room"),
     ] {
         let block = out
             .split("\n\n")
@@ -272,7 +272,7 @@ fn batches_go_on_past_a_bad_input_and_shards_split_the_work() {
         let px = crate::support::read_image(&out.join(name).join("dilated.png"));
         assert_eq!(px.height, 4);
     }
-    assert!(!out.join("c").join("dilated.png").exists());
+    assert!(!out.join("c").exists(), "a failed input leaves no folder behind");
 
     let mut seen = Vec::new();
     for shard in ["1/2", "2/2"] {
@@ -289,6 +289,9 @@ fn batches_go_on_past_a_bad_input_and_shards_split_the_work() {
             .arg("--output")
             .arg(&out));
         assert!(stdout.contains("of 2 inputs"), "{stdout}");
+        if stdout.contains("failed: c") {
+            seen.push("c".to_string());
+        }
         let mut names: Vec<String> = std::fs::read_dir(&out)
             .map(|it| {
                 it.filter_map(|e| e.ok())

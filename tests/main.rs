@@ -8,9 +8,14 @@ mod support;
 
 mod cli;
 mod diagnostics;
+mod evaluate;
 mod fixtures;
+mod frames;
 mod hostile;
+mod landmap;
+mod limits;
 mod pipelines;
+mod planning;
 mod plugins;
 mod regression;
 mod sweeps;

@@ -166,6 +166,7 @@ pub fn run(
     output: &Path,
     registry: &Registry,
     rt: &Runtime,
+    verbose: bool,
 ) -> ExitCode {
     let total = items.len();
     let bar = indicatif::ProgressBar::new(total as u64);
@@ -187,7 +188,9 @@ pub fn run(
             }
             let mut options = base.clone();
             options.inputs.extend(item.inputs.iter().cloned());
-            options.output_dir = Some(output.join(&item.name));
+            let item_dir = output.join(&item.name);
+            let fresh = !item_dir.exists();
+            options.output_dir = Some(item_dir.clone());
             let checked = load_file(file, &options, registry);
             let outcome = match checked.graph {
                 None => Outcome::Failed(
@@ -223,6 +226,11 @@ pub fn run(
             if let Outcome::Failed(reason) = &outcome {
                 bar.suspend(|| eprintln!("error: {}: {reason}", item.name));
             }
+            // An input that did not finish leaves nothing behind: the files
+            // it did write are complete (atomic), but only part of its set.
+            if fresh && !matches!(outcome, Outcome::Done(_)) {
+                let _ = std::fs::remove_dir_all(&item_dir);
+            }
             results
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
@@ -255,6 +263,15 @@ pub fn run(
         report::display_path(output),
         failed.len()
     );
+    if verbose {
+        // Every item and every operator inside it ran on the one pool.
+        let threads = process_threads().map_or_else(|| "?".to_string(), |n| n.to_string());
+        println!(
+            "pool: {} workers; {} thread pool(s) created by this process; {threads} threads alive",
+            rt.threads(),
+            mmpipe_host::exec::pools_created()
+        );
+    }
     if !failed.is_empty() {
         println!(
             "failed: {}",
@@ -266,6 +283,15 @@ pub fn run(
     } else {
         ExitCode::from(crate::EXIT_RUN_FAILED)
     }
+}
+
+/// Threads of this process (Linux), to show that a batch runs on one pool.
+fn process_threads() -> Option<usize> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("Threads:"))
+        .and_then(|n| n.trim().parse().ok())
 }
 
 #[cfg(test)]

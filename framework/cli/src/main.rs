@@ -11,6 +11,8 @@ mod apply;
 mod batch;
 mod calibrate;
 mod docs;
+mod evaluate;
+mod frames;
 mod graph;
 mod inspect;
 mod report;
@@ -79,6 +81,9 @@ enum Command {
         /// Print the result (files, timings, sweep trials) as JSON.
         #[arg(long)]
         json: bool,
+        /// Sequence mode: run the pipeline on each image of DIR in natural name order, one frame after another, and report frames per second (NAME=DIR when the pipeline has several inputs; repeatable).
+        #[arg(long, value_name = "[NAME=]DIR")]
+        frames: Vec<String>,
     },
     /// Check a pipeline without running any operator.
     Validate {
@@ -111,6 +116,8 @@ enum Command {
     Apply(apply::ApplyArgs),
     /// Pick a sweep's best value over a data set of (image, ideal) pairs.
     Calibrate(calibrate::CalibrateArgs),
+    /// Run every planner on folders of benchmark maps and tabulate how each does.
+    Evaluate(evaluate::EvaluateArgs),
     /// Draw a pipeline as a graph (Graphviz DOT or Mermaid).
     Graph {
         #[command(flatten)]
@@ -251,9 +258,39 @@ fn main() -> ExitCode {
             output,
             shard,
             json,
+            frames,
         } => {
             let registry = load_registry(&cli.global);
             let declared = declared_inputs(&pipeline.file);
+            if !frames.is_empty() {
+                if shard.is_some() {
+                    return report::usage_error(
+                        "--shard splits batches; a sequence runs its frames in order",
+                    );
+                }
+                if let Some(other) = pipeline.inputs.iter().find(|i| !is_named_input(i, &declared)) {
+                    return report::usage_error(&format!(
+                        "--input {other}: with --frames, --input gives a fixed file for another named input (NAME=FILE)"
+                    ));
+                }
+                let rt = match runtime(&cli.global) {
+                    Ok(rt) => rt,
+                    Err(code) => return code,
+                };
+                let request = frames::FramesRequest {
+                    file: &pipeline.file,
+                    base: pipeline.options(output_dir.clone()),
+                    frames,
+                    declared: &declared,
+                    output: output.as_deref(),
+                    json: *json,
+                    profile: *profile,
+                    quiet: cli.global.quiet,
+                    verbose: cli.global.verbose,
+                    color,
+                };
+                return frames::run(&request, &registry, &rt);
+            }
             let (named, sources): (Vec<String>, Vec<String>) = pipeline
                 .inputs
                 .iter()
@@ -297,7 +334,15 @@ fn main() -> ExitCode {
                 handle_interrupts(&rt);
                 let mut base = pipeline.options(None);
                 base.inputs = named;
-                return batch::run(&pipeline.file, &base, items, output, &registry, &rt);
+                return batch::run(
+                    &pipeline.file,
+                    &base,
+                    items,
+                    output,
+                    &registry,
+                    &rt,
+                    cli.global.verbose,
+                );
             }
             if shard.is_some() {
                 return report::usage_error("--shard needs a batch (--input GLOB_OR_CSV --output DIR)");
@@ -329,6 +374,12 @@ fn main() -> ExitCode {
                     }
                     if *profile {
                         eprint!("{}", report::profile_table(&out, rt.threads()));
+                    }
+                    if cli.global.verbose {
+                        eprintln!(
+                            "{}",
+                            frames::pool_line(&mmpipe_host::BufferPool::global().stats())
+                        );
                     }
                     ExitCode::SUCCESS
                 }
@@ -450,6 +501,15 @@ fn main() -> ExitCode {
                 Err(code) => return code,
             };
             calibrate::calibrate(args, &registry, &rt, color)
+        }
+        Command::Evaluate(args) => {
+            let registry = load_registry(&cli.global);
+            let rt = match runtime(&cli.global) {
+                Ok(rt) => rt,
+                Err(code) => return code,
+            };
+            handle_interrupts(&rt);
+            evaluate::evaluate(args, &registry, &rt, cli.global.quiet, color)
         }
     }
 }
