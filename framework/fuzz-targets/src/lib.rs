@@ -212,6 +212,10 @@ fn operators_inner(registry: &Registry, u: &mut Unstructured<'_>) -> ArbResult<(
         output_dir: Some(dir.clone()),
         ..LoadOptions::default()
     };
+    if std::env::var_os("MMPIPE_FUZZ_SHOW").is_some() {
+        // Reproducing a finding: the pipeline this input stands for.
+        eprintln!("{text}");
+    }
     let checked = load_text("operators.toml", &text, &dir, &options, registry);
     if let Some(graph) = checked.graph {
         expect_no_bug(runtime().run(&graph));

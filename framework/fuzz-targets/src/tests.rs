@@ -78,7 +78,10 @@ fn mutate(seed: &[u8], other: &[u8], rng: &mut Mix) -> Vec<u8> {
     out
 }
 
-fn smoke(target: fn(&Registry, &[u8]), seeds: &[Vec<u8>], mutations: usize, salt: u64) {
+/// A target body.
+type Target = fn(&Registry, &[u8]);
+
+fn smoke(target: Target, seeds: &[Vec<u8>], mutations: usize, salt: u64) {
     let registry = registry();
     for seed in seeds {
         target(registry, seed);
@@ -188,6 +191,30 @@ fn the_operators_target_survives_its_seeds_regressions_and_mutations() {
     let mut seeds = operator_seeds();
     seeds.extend(regressions("operators"));
     smoke(operators, &seeds, 300, 3);
+}
+
+/// Replays one input file (`MMPIPE_FUZZ_REPLAY=target:path`), for looking
+/// into a finding with `MMPIPE_FUZZ_SHOW=1`; without the variable it checks
+/// that the replay plumbing finds every target by name.
+#[test]
+fn replay_one_input_when_asked() {
+    let targets: [(&str, Target); 3] = [
+        ("pipeline", pipeline),
+        ("readers", readers),
+        ("operators", operators),
+    ];
+    let Ok(spec) = std::env::var("MMPIPE_FUZZ_REPLAY") else {
+        for (name, _) in targets {
+            assert!(repo()
+                .join("framework/fuzz/fuzz_targets")
+                .join(format!("{name}.rs"))
+                .exists());
+        }
+        return;
+    };
+    let (name, path) = spec.split_once(':').expect("MMPIPE_FUZZ_REPLAY=target:path");
+    let target = targets.iter().find(|(n, _)| *n == name).expect("a target name").1;
+    target(registry(), &std::fs::read(path).expect("the input file"));
 }
 
 #[test]

@@ -106,6 +106,14 @@ impl Shape {
             Shape::Rect { x0, y0, x1, y1 } => x >= x0 && x < x1 && y >= y0 && y < y1,
         }
     }
+
+    /// The rows `y` (pixel centres) the shape can contain lie in this range.
+    fn rows(&self) -> (f64, f64) {
+        match *self {
+            Shape::Ellipse { cy, rx, ry, .. } => (cy - rx.max(ry), cy + rx.max(ry)),
+            Shape::Rect { y0, y1, .. } => (y0, y1),
+        }
+    }
 }
 
 /// Draws a scene: returns the grey image and the object mask (255 inside an
@@ -149,14 +157,24 @@ pub fn draw_scene(p: &SceneParams) -> (Image<u8>, Image<u8>) {
     let mut mask = Image::<u8>::new(p.width, p.height);
     let angle = rng.range(0.0, std::f64::consts::TAU);
     let (gx, gy) = (angle.cos(), angle.sin());
+    let rows: Vec<(f64, f64)> = shapes.iter().map(|(shape, _)| shape.rows()).collect();
     for y in 0..p.height {
+        // Only the shapes that reach this row, in drawing order (the last
+        // one containing a pixel wins), so the cost is not objects × pixels.
+        let fy = y as f64 + 0.5;
+        let row_shapes: Vec<&(Shape, f64)> = shapes
+            .iter()
+            .zip(&rows)
+            .filter(|(_, (lo, hi))| fy >= *lo && fy <= *hi)
+            .map(|(shape, _)| shape)
+            .collect();
         for x in 0..p.width {
-            let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+            let fx = x as f64 + 0.5;
             // Linear shading across the frame, centred on grey 120.
             let t = ((fx / w - 0.5) * gx + (fy / h - 0.5) * gy) * p.shading;
             let mut level = 120.0 + t;
             let mut inside = false;
-            for (shape, object_level) in &shapes {
+            for (shape, object_level) in &row_shapes {
                 if shape.contains(fx, fy) {
                     level = object_level + 0.5 * t;
                     inside = true;
