@@ -167,3 +167,79 @@ fn crc32(bytes: &[u8]) -> u32 {
     }
     !crc
 }
+
+#[test]
+fn planning_inputs_are_refused_clearly_and_unreachable_goals_are_no_path() {
+    let dir = temp_dir("hostile-planning");
+    // A 5x3 map with a wall down column 2: the right half is unreachable.
+    let mut pgm = b"P5\n5 3\n255\n".to_vec();
+    for _ in 0..3 {
+        pgm.extend_from_slice(&[255, 255, 0, 255, 255]);
+    }
+    std::fs::write(dir.join("wall.pgm"), &pgm).unwrap();
+    let astar = |start: &str, goal: &str| {
+        run(mmpipe()
+            .args(["apply", "astar", "--in"])
+            .arg(format!("map={}", dir.join("wall.pgm").display()))
+            .args([
+                "--param",
+                &format!("start={start}"),
+                "--param",
+                &format!("goal={goal}"),
+                "--json",
+            ]))
+    };
+    let (code, out, err) = astar("[0,0]", "[4,0]");
+    assert_eq!(code, 0, "an unreachable goal is an answer, not an error:\n{err}");
+    let path: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(path["path"]["status"], "no_path");
+    assert_eq!(path["path"]["points"], serde_json::json!([]));
+    assert!(out.contains("\"length\":0.0"), "{out}");
+    for (start, goal, message) in [
+        ("[9,0]", "[4,0]", "start [9, 0] is outside the 5x3 map"),
+        ("[0,0]", "[4,-1]", "goal [4, -1] is outside the 5x3 map"),
+        ("[2,1]", "[4,0]", "start [2, 1] is on an obstacle of the map"),
+        ("[0,0]", "[2,2]", "goal [2, 2] is on an obstacle of the map"),
+    ] {
+        let (code, _, err) = astar(start, goal);
+        assert_eq!(code, 1, "{start} {goal}: {err}");
+        assert!(
+            err.contains("node `astar` (astar, plugin planning) failed") && err.contains(message),
+            "{err}"
+        );
+    }
+    // Malformed map files name the file and the line.
+    for (file, text, op, message) in [
+        (
+            "bad.map",
+            "type octile\nheight 3\nwidth 4\nmap\n....\n..\n",
+            "load_map",
+            "bad.map`: line 6: map row 1 has 2 characters",
+        ),
+        (
+            "bad.scen",
+            "version 1\n0\tm.map\t4\tx\t0\n",
+            "scenario",
+            "bad.scen`: line 2: expected 9 fields, found 5",
+        ),
+        (
+            "bad.yaml",
+            "image: map.pgm\nresolution: abc\n",
+            "load_occupancy",
+            "bad.yaml`: line 2: `resolution` must be a number",
+        ),
+    ] {
+        std::fs::write(dir.join(file), text).unwrap();
+        let mut cmd = mmpipe();
+        cmd.args(["apply", op, "--param"])
+            .arg(format!("path={}", dir.join(file).display()));
+        if op != "scenario" {
+            cmd.arg("--out")
+                .arg(format!("map={}", dir.join("out.png").display()));
+        }
+        let (code, _, err) = run(&mut cmd);
+        assert_eq!(code, 1, "{file}: {err}");
+        assert!(err.contains(message), "{file}: {err}");
+        assert!(!dir.join("out.png").exists(), "nothing written");
+    }
+}

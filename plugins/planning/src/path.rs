@@ -74,7 +74,9 @@ impl PlannedPath {
             .points
             .windows(2)
             .map(|w| move_length(w[1].0 as i64 - w[0].0 as i64, w[1].1 as i64 - w[0].1 as i64))
-            .sum();
+            // Not `sum()`: the float sum of nothing is -0.0, which would be
+            // printed as the length of an empty path.
+            .fold(0.0, |total, step| total + step);
         if self.points.is_empty() {
             return PathMetrics {
                 steps,
@@ -202,6 +204,19 @@ pub fn parse_path(v: &Value) -> Result<PathInput, String> {
 mod tests {
     use super::*;
     use mmpipe_plugin_api::Image;
+
+    #[test]
+    fn an_empty_or_one_point_path_has_length_plus_zero() {
+        let map = Image::from_fn(3, 3, |_, _| 255u8);
+        for points in [vec![], vec![(1, 1)]] {
+            let path = PlannedPath {
+                status: Status::NoPath,
+                points,
+            };
+            let length = path.metrics(&map.view()).length;
+            assert!(length == 0.0 && length.is_sign_positive(), "{length}");
+        }
+    }
 
     #[test]
     fn metrics_count_every_point() {
