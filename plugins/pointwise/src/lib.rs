@@ -144,17 +144,17 @@ impl Operator for Threshold {
         let mut out = ctx.alloc::<u8>("image", img.width(), img.height())?;
         match img {
             AnyImage::Gray8(src) => {
-                let mut lut = [bg; 256];
-                for (level, o) in lut.iter_mut().enumerate() {
-                    if level as f64 > t {
-                        *o = fg;
-                    }
+                // `p > t` for a u8 `p` is `p >= cut`, the first level above
+                // t: a compare and a select per pixel, which vectorizes
+                // (a 256-entry table lookup does not).
+                match (0..=255u8).find(|&level| f64::from(level) > t) {
+                    None => out.par_rows(ctx, |_, row| row.fill(bg))?,
+                    Some(cut) => out.par_rows(ctx, |y, row| {
+                        for (o, &p) in row.iter_mut().zip(src.row(y)) {
+                            *o = if p >= cut { fg } else { bg };
+                        }
+                    })?,
                 }
-                out.par_rows(ctx, |y, row| {
-                    for (o, &p) in row.iter_mut().zip(src.row(y)) {
-                        *o = lut[usize::from(p)];
-                    }
-                })?;
             }
             AnyImage::Gray16(src) => binarize(ctx, &mut out, src, t, fg, bg)?,
             AnyImage::GrayF32(src) => binarize(ctx, &mut out, src, t, fg, bg)?,

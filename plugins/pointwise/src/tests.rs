@@ -180,6 +180,23 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
+    fn gray8_threshold_equals_the_plain_comparison(
+        img in gray8_image(),
+        t in prop_oneof![-3.0f64..260.0, (0u8..=255).prop_map(f64::from)],
+        invert in any::<bool>(),
+    ) {
+        let (out, used) = run_threshold(
+            img.clone().into(),
+            &[("threshold", Value::Table(vec![("value".into(), Value::Float(t))])), ("invert", Value::Bool(invert))],
+        ).unwrap();
+        prop_assert_eq!(used, t);
+        for (&o, &p) in out.pixels().iter().zip(img.pixels()) {
+            let above = f64::from(p) > t;
+            prop_assert_eq!(o, if above != invert { 255 } else { 0 });
+        }
+    }
+
+    #[test]
     fn invert_is_an_involution_on_integers(img in gray8_image(), scale in 0u16..=257) {
         let twice = run_invert(run_invert(img.clone().into()));
         prop_assert_eq!(&twice, &OwnedImage::Gray8(img.clone()));
