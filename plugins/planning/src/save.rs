@@ -43,9 +43,11 @@ impl Operator for SavePath {
             "auto" => match file.rsplit_once('.').map(|(_, e)| e.to_ascii_lowercase()) {
                 Some(e) if e == "json" => "json",
                 Some(e) if e == "csv" => "csv",
-                _ => return Err(OpError::invalid_param(format!(
+                _ => {
+                    return Err(OpError::invalid_param(format!(
                     "cannot tell the format of `{file}` from its extension; use .json or .csv, or set format"
-                ))),
+                )))
+                }
             },
             other => other,
         };
