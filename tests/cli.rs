@@ -33,7 +33,7 @@ fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
             lines[0].contains("file:") && lines[0].ends_with(&lib),
             "{plugin}: {lines:?}"
         );
-        assert!(lines[1].contains("ABI:        1.0"), "{plugin}: {lines:?}");
+        assert!(lines[1].contains("ABI:        1.1"), "{plugin}: {lines:?}");
         assert!(lines[2].ends_with(ops), "{plugin}: {lines:?}");
     }
 }
@@ -324,7 +324,7 @@ fn json_output_for_scripts() {
         .as_array()
         .unwrap()
         .iter()
-        .any(|p| p["name"] == "morphology" && p["abi"] == "1.0"));
+        .any(|p| p["name"] == "morphology" && p["abi"] == "1.1"));
 
     let (code, out, _) = run(mmpipe().args(["inspect", "erode", "--json"]));
     assert_eq!(code, 0);

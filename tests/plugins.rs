@@ -68,7 +68,7 @@ fn a_plugin_for_another_abi_major_is_refused_by_name() {
         std::env::consts::DLL_SUFFIX
     ));
     let expected = format!(
-        "{}: built for plugin ABI 2.0, but this mmpipe speaks ABI 1.0",
+        "{}: built for plugin ABI 2.0, but this mmpipe speaks ABI 1.1",
         lib.display()
     );
     assert!(err.contains(&expected), "warning names file and versions:\n{err}");

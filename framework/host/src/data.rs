@@ -37,7 +37,17 @@ impl AlignedBuf {
 
     /// `len` zero bytes from `pool`; `None` when the allocation fails.
     pub fn zeroed_in(pool: &'static BufferPool, len: usize) -> Option<Self> {
-        let (block, pooled) = pool.take(len)?;
+        Self::take_in(pool, len, true)
+    }
+
+    /// `len` bytes from `pool` whose values are unspecified (zeros, or the
+    /// bytes of a buffer freed earlier), for a caller that overwrites them.
+    pub fn for_overwrite_in(pool: &'static BufferPool, len: usize) -> Option<Self> {
+        Self::take_in(pool, len, false)
+    }
+
+    fn take_in(pool: &'static BufferPool, len: usize, clear: bool) -> Option<Self> {
+        let (block, pooled) = pool.take_with(len, clear)?;
         Some(AlignedBuf {
             block: ManuallyDrop::new(block),
             len,
@@ -95,12 +105,28 @@ impl HostImage {
         Self::zeroed_in(BufferPool::global(), format, width, height)
     }
 
+    /// An image whose pixels are unspecified (zeros, or an earlier image's
+    /// pixels): for an output the operator writes whole.
+    pub fn for_overwrite(format: PixelFormat, width: usize, height: usize) -> Option<Self> {
+        Self::new_in(BufferPool::global(), format, width, height, false)
+    }
+
     /// [`HostImage::zeroed`] drawing from `pool`.
     pub fn zeroed_in(
         pool: &'static BufferPool,
         format: PixelFormat,
         width: usize,
         height: usize,
+    ) -> Option<Self> {
+        Self::new_in(pool, format, width, height, true)
+    }
+
+    fn new_in(
+        pool: &'static BufferPool,
+        format: PixelFormat,
+        width: usize,
+        height: usize,
+        clear: bool,
     ) -> Option<Self> {
         let row = width.checked_mul(format.bytes_per_pixel())?;
         let stride = row.checked_add(ROW_ALIGN - 1)? / ROW_ALIGN * ROW_ALIGN;
@@ -110,7 +136,11 @@ impl HostImage {
             width,
             height,
             stride,
-            buf: AlignedBuf::zeroed_in(pool, len)?,
+            buf: if clear {
+                AlignedBuf::zeroed_in(pool, len)?
+            } else {
+                AlignedBuf::for_overwrite_in(pool, len)?
+            },
         })
     }
 

@@ -638,6 +638,36 @@ unsafe extern "C" fn host_alloc_image(
     height: u32,
     out: *mut RawImage,
 ) -> Status {
+    // SAFETY: forwarded as received from the plugin.
+    unsafe { alloc_output(ctx, port, format, width, height, out, true) }
+}
+
+unsafe extern "C" fn host_alloc_image_for_overwrite(
+    ctx: *mut c_void,
+    port: u32,
+    format: u32,
+    width: u32,
+    height: u32,
+    out: *mut RawImage,
+) -> Status {
+    // SAFETY: forwarded as received from the plugin.
+    unsafe { alloc_output(ctx, port, format, width, height, out, false) }
+}
+
+/// Both allocation services; `clear` says whether the plugin was promised
+/// zeros.
+///
+/// # Safety
+/// `ctx` is the context of a call in progress and `out` is writable.
+unsafe fn alloc_output(
+    ctx: *mut c_void,
+    port: u32,
+    format: u32,
+    width: u32,
+    height: u32,
+    out: *mut RawImage,
+    clear: bool,
+) -> Status {
     // SAFETY: as above.
     let ctx = unsafe { call_ctx(ctx) };
     let schema = &ctx.node.op.schema;
@@ -685,7 +715,12 @@ unsafe extern "C" fn host_alloc_image(
             spec.name, ctx.max_pixels
         ));
     }
-    let Some(mut img) = HostImage::zeroed(pf, width as usize, height as usize) else {
+    let img = if clear {
+        HostImage::zeroed(pf, width as usize, height as usize)
+    } else {
+        HostImage::for_overwrite(pf, width as usize, height as usize)
+    };
+    let Some(mut img) = img else {
         return ctx.refuse(
             status::OUT_OF_MEMORY,
             format!("out of memory allocating a {width}x{height} {pf} image"),
@@ -864,5 +899,6 @@ static HOST_API: abi::HostApi = abi::HostApi {
     parallel_for: host_parallel_for,
     write_file: host_write_file,
     is_cancelled: host_is_cancelled,
-    reserved: [0; 8],
+    alloc_image_for_overwrite: Some(host_alloc_image_for_overwrite),
+    reserved: [0; 7],
 };

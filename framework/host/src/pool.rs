@@ -259,7 +259,15 @@ impl BufferPool {
     /// A zeroed block of at least `len` bytes, from the pool when one of
     /// its size class is idle. The second value says whether the block
     /// belongs back in the pool when freed.
+    #[cfg(test)]
     pub(crate) fn take(&self, len: usize) -> Option<(Block, bool)> {
+        self.take_with(len, true)
+    }
+
+    /// As [`BufferPool::take`]; with `clear` false a reused block keeps the
+    /// bytes of the image it held (for outputs the operator overwrites
+    /// whole). Fresh blocks are always zeroed.
+    pub(crate) fn take_with(&self, len: usize, clear: bool) -> Option<(Block, bool)> {
         if len < MIN_POOLED {
             let block = Block::zeroed(len)?;
             self.count_fresh(len);
@@ -279,7 +287,9 @@ impl BufferPool {
             Some(mut block) => {
                 // The ABI promises zeroed output buffers; only the bytes the
                 // image uses are ever exposed, so only those are cleared.
-                block.bytes_mut(len).fill(0);
+                if clear {
+                    block.bytes_mut(len).fill(0);
+                }
                 self.reused.fetch_add(1, Ordering::Relaxed);
                 self.reused_bytes.fetch_add(len as u64, Ordering::Relaxed);
                 Some((block, true))
@@ -384,6 +394,21 @@ mod tests {
             assert_eq!(size_class(c), c, "a class is its own class");
         }
         assert_eq!(size_class(1 << 20), 1 << 20);
+    }
+
+    #[test]
+    fn a_buffer_taken_for_overwrite_keeps_its_old_bytes_and_a_fresh_one_is_zero() {
+        let p = pool(1 << 24);
+        let (fresh, _) = p.take_with(100_000, false).unwrap();
+        assert!(fresh.bytes(100_000).iter().all(|&b| b == 0));
+        let mut fresh = fresh;
+        fresh.bytes_mut(100_000).fill(7);
+        p.give(fresh);
+        let (again, _) = p.take_with(100_000, false).unwrap();
+        assert!(again.bytes(100_000).iter().all(|&b| b == 7), "not cleared");
+        p.give(again);
+        let (cleared, _) = p.take(100_000).unwrap();
+        assert!(cleared.bytes(100_000).iter().all(|&b| b == 0));
     }
 
     #[test]

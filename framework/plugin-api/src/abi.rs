@@ -45,7 +45,21 @@ pub const ABI_MAJOR: u32 = 1;
 
 /// Compatible additions (fields appended to a struct, new host services)
 /// bump the minor version.
-pub const ABI_MINOR: u32 = 0;
+///
+/// * 1.1: [`HostApi::alloc_image_for_overwrite`], in a word that was
+///   reserved (zero, so `None`, on a 1.0 host).
+pub const ABI_MINOR: u32 = 1;
+
+/// The signature of [`HostApi::alloc_image`] and
+/// [`HostApi::alloc_image_for_overwrite`].
+pub type AllocImageFn = unsafe extern "C" fn(
+    ctx: *mut c_void,
+    port: u32,
+    format: u32,
+    width: u32,
+    height: u32,
+    out: *mut RawImage,
+) -> Status;
 
 /// Type of the exported entry symbol.
 pub type EntryFn = unsafe extern "C" fn() -> *const PluginHeader;
@@ -376,8 +390,13 @@ pub struct HostApi {
         unsafe extern "C" fn(ctx: *mut c_void, path: RawStr, data: *const u8, len: usize) -> Status,
     /// Non-zero when the host asks the operator to stop early.
     pub is_cancelled: unsafe extern "C" fn(ctx: *mut c_void) -> u32,
+    /// Since 1.1 (`None` on older hosts): as [`HostApi::alloc_image`], but
+    /// the buffer's contents are unspecified — zeros, or the pixels of an
+    /// image the host freed earlier; always initialized memory — so the
+    /// host need not clear it. For operators that write every pixel.
+    pub alloc_image_for_overwrite: Option<AllocImageFn>,
     /// Room to grow.
-    pub reserved: [usize; 8],
+    pub reserved: [usize; 7],
 }
 
 /// Sizes the host checks at load time.
@@ -401,6 +420,21 @@ mod tests {
         assert_eq!(std::mem::offset_of!(PluginHeader, abi_major), 8);
         assert_eq!(std::mem::offset_of!(PluginHeader, abi_minor), 12);
         assert_eq!(std::mem::offset_of!(PluginHeader, header_size), 16);
+    }
+
+    /// 1.1 took a reserved word of [`HostApi`]; the struct did not grow, and
+    /// a null function pointer reads as `None`.
+    #[test]
+    fn the_host_api_grew_into_its_reserved_words() {
+        assert_eq!(HOST_API_SIZE as usize, 16 + 8 * 7 + 8 * 8);
+        assert_eq!(
+            std::mem::size_of::<Option<AllocImageFn>>(),
+            std::mem::size_of::<usize>()
+        );
+        assert_eq!(
+            std::mem::offset_of!(HostApi, alloc_image_for_overwrite),
+            16 + 8 * 7
+        );
     }
 
     #[test]

@@ -380,6 +380,16 @@ impl<'a> RunContext<'a> {
         width: usize,
         height: usize,
     ) -> Result<ImageMut<'a, T>, OpError> {
+        self.alloc_with(self.host.alloc_image, port, width, height)
+    }
+
+    fn alloc_with<T: Pixel>(
+        &self,
+        alloc: abi::AllocImageFn,
+        port: &str,
+        width: usize,
+        height: usize,
+    ) -> Result<ImageMut<'a, T>, OpError> {
         let index = self.output_index(port)?;
         let (w, h) = (u32::try_from(width), u32::try_from(height));
         let (Ok(w), Ok(h)) = (w, h) else {
@@ -387,7 +397,7 @@ impl<'a> RunContext<'a> {
         };
         let mut raw = RawImage::empty();
         // SAFETY: `ctx` and the function come from the host for this call.
-        let code = unsafe { (self.host.alloc_image)(self.call.ctx, index, T::FORMAT.code(), w, h, &mut raw) };
+        let code = unsafe { alloc(self.call.ctx, index, T::FORMAT.code(), w, h, &mut raw) };
         if code != status::OK {
             return Err(OpError::new(
                 ErrorKind::from_status(code),
@@ -400,6 +410,29 @@ impl<'a> RunContext<'a> {
         // SAFETY: the host allocated a fresh buffer of this shape that only
         // this view writes until `run` returns, aligned for `T`.
         Ok(unsafe { ImageMut::from_raw(&raw) })
+    }
+
+    /// Allocates the image of output port `port` for an operator that
+    /// writes every one of its pixels: the contents are unspecified (zeros,
+    /// or the pixels of an image freed earlier), which spares the host
+    /// clearing it — a full pass over memory for the fastest kernels. On a
+    /// host older than ABI 1.1 this is [`RunContext::alloc`]. The in-process
+    /// harness ([`crate::testing`]) fills such buffers with a 0xA5 pattern,
+    /// so a test catches a pixel left unwritten.
+    pub fn alloc_for_overwrite<T: Pixel>(
+        &self,
+        port: &str,
+        width: usize,
+        height: usize,
+    ) -> Result<ImageMut<'a, T>, OpError> {
+        // The host's table is as long as this build's only when its
+        // `struct_size` says so; the word was reserved (zero) before 1.1.
+        let offered = (self.host.struct_size as usize)
+            >= std::mem::offset_of!(abi::HostApi, alloc_image_for_overwrite) + std::mem::size_of::<usize>();
+        match self.host.alloc_image_for_overwrite.filter(|_| offered) {
+            Some(alloc) => self.alloc_with(alloc, port, width, height),
+            None => self.alloc(port, width, height),
+        }
     }
 
     /// Sets a scalar output.

@@ -117,6 +117,36 @@ unsafe extern "C" fn alloc_image(
     height: u32,
     out: *mut RawImage,
 ) -> Status {
+    // SAFETY: forwarded from the plugin's call, as received.
+    unsafe { alloc(ctx, port, format, width, height, out, 0) }
+}
+
+/// The harness hands out buffers "for overwrite" filled with 0xA5 bytes, so
+/// that a test of an operator that leaves a pixel unwritten sees garbage
+/// instead of a lucky zero.
+unsafe extern "C" fn alloc_image_for_overwrite(
+    ctx: *mut c_void,
+    port: u32,
+    format: u32,
+    width: u32,
+    height: u32,
+    out: *mut RawImage,
+) -> Status {
+    // SAFETY: forwarded from the plugin's call, as received.
+    unsafe { alloc(ctx, port, format, width, height, out, 0xA5A5_A5A5_A5A5_A5A5) }
+}
+
+/// # Safety
+/// `ctx` is the harness's context and `out` writable, as for every host call.
+unsafe fn alloc(
+    ctx: *mut c_void,
+    port: u32,
+    format: u32,
+    width: u32,
+    height: u32,
+    out: *mut RawImage,
+    fill: u64,
+) -> Status {
     // SAFETY: harness context, alive for the call.
     let ctx = unsafe { &mut *(ctx as *mut Ctx) };
     let Some(pf) = PixelFormat::from_code(format) else {
@@ -127,7 +157,7 @@ unsafe extern "C" fn alloc_image(
     }
     let (w, h) = (width as usize, height as usize);
     let stride = padded_stride(w * pf.bytes_per_pixel());
-    let mut bytes = vec![0u64; (stride * h).div_ceil(8).max(1)];
+    let mut bytes = vec![fill; (stride * h).div_ceil(8).max(1)];
     let raw = RawImage {
         format,
         width,
@@ -216,7 +246,8 @@ static HOST: abi::HostApi = abi::HostApi {
     parallel_for,
     write_file,
     is_cancelled,
-    reserved: [0; 8],
+    alloc_image_for_overwrite: Some(alloc_image_for_overwrite),
+    reserved: [0; 7],
 };
 
 fn raw_image(img: &OwnedImage) -> RawImage {
@@ -394,4 +425,43 @@ pub fn run(
         out.ports.insert(name, value);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{OpSchema, PortSpec};
+
+    /// Writes only the first pixel of its output.
+    struct Lazy {
+        overwrite: bool,
+    }
+
+    impl Operator for Lazy {
+        fn schema(&self) -> OpSchema {
+            OpSchema::new("lazy", "writes one pixel").output(PortSpec::image("image", &[PixelFormat::Gray8]))
+        }
+
+        fn run(&self, ctx: &crate::RunContext<'_>) -> Result<(), OpError> {
+            let mut out = if self.overwrite {
+                ctx.alloc_for_overwrite::<u8>("image", 3, 2)?
+            } else {
+                ctx.alloc::<u8>("image", 3, 2)?
+            };
+            out.row_mut(0)[0] = 1;
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn buffers_for_overwrite_are_poisoned_so_unwritten_pixels_show() {
+        let out = run(&Lazy { overwrite: true }, &[], &[]).unwrap();
+        let img = out.image("image").as_gray8().unwrap();
+        assert_eq!(img.pixels(), &[1, 0xA5, 0xA5, 0xA5, 0xA5, 0xA5]);
+        let out = run(&Lazy { overwrite: false }, &[], &[]).unwrap();
+        assert_eq!(
+            out.image("image").as_gray8().unwrap().pixels(),
+            &[1, 0, 0, 0, 0, 0]
+        );
+    }
 }

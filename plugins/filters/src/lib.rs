@@ -175,7 +175,7 @@ fn smooth_into<S: Sample, T: Sample>(
     weights: &[f32],
     border: Border,
 ) -> Result<(), OpError> {
-    let mut out = ctx.alloc::<T>("image", src.width(), src.height())?;
+    let mut out = ctx.alloc_for_overwrite::<T>("image", src.width(), src.height())?;
     kernels::separable(ctx, src, weights, border, &mut out)
 }
 
@@ -237,7 +237,7 @@ fn local_variance<S: VarSample>(
     src: ImageView<'_, S>,
     size: usize,
 ) -> Result<(), OpError> {
-    let mut out = ctx.alloc::<f32>("image", src.width(), src.height())?;
+    let mut out = ctx.alloc_for_overwrite::<f32>("image", src.width(), src.height())?;
     variance::local_variance(ctx, src, size, &mut out)
 }
 

@@ -104,7 +104,7 @@ fn apply<T: MorphPixel>(
     se: &StructuringElement,
     op: SameFormatOp,
 ) -> Result<(), OpError> {
-    let mut out = ctx.alloc::<T>("image", src.width(), src.height())?;
+    let mut out = ctx.alloc_for_overwrite::<T>("image", src.width(), src.height())?;
     let kernel = match op {
         SameFormatOp::Erode => kernels::erode,
         SameFormatOp::Dilate => kernels::dilate,
@@ -350,7 +350,7 @@ impl Operator for Gradient {
             if let Some(x) = &image {
                 same_size(&[("dilation", &d), ("image", x)])?;
             }
-            let mut out = ctx.alloc::<f32>("image", d.width(), d.height())?;
+            let mut out = ctx.alloc_for_overwrite::<f32>("image", d.width(), d.height())?;
             return kernels::gradient_from(ctx, d, e, &mut out);
         }
         let Some(image) = image else {
@@ -360,7 +360,7 @@ impl Operator for Gradient {
             ));
         };
         let se = ctx.structuring_element("se")?;
-        let mut out = ctx.alloc::<f32>("image", image.width(), image.height())?;
+        let mut out = ctx.alloc_for_overwrite::<f32>("image", image.width(), image.height())?;
         match image {
             AnyImage::Gray8(src) => kernels::gradient(ctx, src, &se, &mut out),
             AnyImage::Gray16(src) => kernels::gradient(ctx, src, &se, &mut out),
@@ -397,11 +397,11 @@ impl Operator for Laplacian {
         let image = ctx.image("image")?;
         if let Some((d, e)) = shared_pair(ctx)? {
             same_size(&[("image", &image), ("dilation", &d)])?;
-            let mut out = ctx.alloc::<f32>("image", image.width(), image.height())?;
+            let mut out = ctx.alloc_for_overwrite::<f32>("image", image.width(), image.height())?;
             return kernels::laplacian_from(ctx, image, d, e, &mut out);
         }
         let se = ctx.structuring_element("se")?;
-        let mut out = ctx.alloc::<f32>("image", image.width(), image.height())?;
+        let mut out = ctx.alloc_for_overwrite::<f32>("image", image.width(), image.height())?;
         match image {
             AnyImage::Gray8(src) => kernels::laplacian(ctx, src, &se, &mut out),
             AnyImage::Gray16(src) => kernels::laplacian(ctx, src, &se, &mut out),
