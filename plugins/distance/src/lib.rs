@@ -116,7 +116,7 @@ impl Operator for DistanceTransform {
             }
         };
         let (w, h) = (src.width(), src.height());
-        let mut out = ctx.alloc::<f32>("image", w, h)?;
+        let mut out = ctx.alloc_for_overwrite::<f32>("image", w, h)?;
         if w == 0 || h == 0 {
             return Ok(());
         }

@@ -735,7 +735,7 @@ impl Operator for Landmap {
             edge: Edge::parse(ctx.str("edge")?)?,
         };
         let result = landmap(&map, &se, &opts, ctx)?;
-        let mut out = ctx.alloc::<u8>("image", map.width(), map.height())?;
+        let mut out = ctx.alloc_for_overwrite::<u8>("image", map.width(), map.height())?;
         let w = map.width();
         out.par_rows(ctx, |y, row| {
             row.copy_from_slice(&result.pixels()[y * w..(y + 1) * w])

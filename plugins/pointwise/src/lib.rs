@@ -141,7 +141,7 @@ impl Operator for Threshold {
             }
         };
         let (fg, bg) = if invert { (0u8, 255u8) } else { (255u8, 0u8) };
-        let mut out = ctx.alloc::<u8>("image", img.width(), img.height())?;
+        let mut out = ctx.alloc_for_overwrite::<u8>("image", img.width(), img.height())?;
         match img {
             AnyImage::Gray8(src) => {
                 // `p > t` for a u8 `p` is `p >= cut`, the first level above
