@@ -149,11 +149,16 @@ impl Operator for Threshold {
                 // (a 256-entry table lookup does not).
                 match (0..=255u8).find(|&level| f64::from(level) > t) {
                     None => out.par_rows(ctx, |_, row| row.fill(bg))?,
-                    Some(cut) => out.par_rows(ctx, |y, row| {
-                        for (o, &p) in row.iter_mut().zip(src.row(y)) {
-                            *o = if p >= cut { fg } else { bg };
-                        }
-                    })?,
+                    Some(cut) => {
+                        // 0xFF or 0x00 from the comparison, flipped for
+                        // `invert`: plain arithmetic, so it vectorizes.
+                        let flip = bg;
+                        out.par_rows(ctx, |y, row| {
+                            for (o, &p) in row.iter_mut().zip(src.row(y)) {
+                                *o = u8::from(p >= cut).wrapping_neg() ^ flip;
+                            }
+                        })?
+                    }
                 }
             }
             AnyImage::Gray16(src) => binarize(ctx, &mut out, src, t, fg, bg)?,
