@@ -25,7 +25,11 @@ pub fn registry() -> &'static Registry {
         for (name, entry) in plugins {
             registry.add_linked(name, entry);
         }
-        assert!(registry.errors.is_empty(), "linked plugins refused: {:?}", registry.errors);
+        assert!(
+            registry.errors.is_empty(),
+            "linked plugins refused: {:?}",
+            registry.errors
+        );
         assert_eq!(registry.plugins.len(), 8, "every linked plugin registers");
         registry
     })
