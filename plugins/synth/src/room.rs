@@ -115,6 +115,18 @@ impl Obstacle {
             Obstacle::Wall { x0, y0, x1, y1 } => x >= x0 && x < x1 && y >= y0 && y < y1,
         }
     }
+
+    /// A box `(x0, x1, y0, y1)` holding every point the obstacle contains.
+    fn bounds(&self) -> (f64, f64, f64, f64) {
+        match *self {
+            Obstacle::Box { cx, cy, hw, hh, .. } => {
+                let r = hw.hypot(hh);
+                (cx - r, cx + r, cy - r, cy + r)
+            }
+            Obstacle::Disc { cx, cy, r } => (cx - r, cx + r, cy - r, cy + r),
+            Obstacle::Wall { x0, y0, x1, y1 } => (x0, x1, y0, y1),
+        }
+    }
 }
 
 /// The walls of a `w` × `h` room: a frame of thickness `t` round the border
@@ -221,14 +233,25 @@ pub fn draw_room(p: &RoomParams) -> Room {
     let mut image = Image::<u8>::new(p.width, p.height);
     let mut obstacles = Image::<u8>::new(p.width, p.height);
     let mut clean = Image::<f32>::new(p.width, p.height);
+    let bounds: Vec<(f64, f64, f64, f64)> = shapes.iter().map(|(shape, _)| shape.bounds()).collect();
     for y in 0..p.height {
+        // The obstacles that reach this row, in drawing order (the last one
+        // containing a pixel wins), with their column ranges: the cost is
+        // not obstacles × pixels.
+        let fy = y as f64 + 0.5;
+        let row_shapes: Vec<(&Obstacle, f64, f64, f64)> = shapes
+            .iter()
+            .zip(&bounds)
+            .filter(|(_, b)| fy >= b.2 && fy <= b.3)
+            .map(|((shape, r), b)| (shape, *r, b.0, b.1))
+            .collect();
         for x in 0..p.width {
-            let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+            let fx = x as f64 + 0.5;
             let mut reflectance = floor;
             let mut blocked = false;
-            for (shape, r) in &shapes {
-                if shape.contains(fx, fy) {
-                    reflectance = *r;
+            for &(shape, r, x0, x1) in &row_shapes {
+                if fx >= x0 && fx <= x1 && shape.contains(fx, fy) {
+                    reflectance = r;
                     blocked = true;
                 }
             }
