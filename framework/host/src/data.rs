@@ -136,11 +136,7 @@ impl HostImage {
             width,
             height,
             stride,
-            buf: if clear {
-                AlignedBuf::zeroed_in(pool, len)?
-            } else {
-                AlignedBuf::for_overwrite_in(pool, len)?
-            },
+            buf: AlignedBuf::take_in(pool, len, clear)?,
         })
     }
 

@@ -364,14 +364,7 @@ pub struct HostApi {
     /// Allocates the image for output port `port` and describes it in `out`.
     /// The buffer is zeroed, owned by the host, and writable until `run`
     /// returns. A port can be allocated once per call.
-    pub alloc_image: unsafe extern "C" fn(
-        ctx: *mut c_void,
-        port: u32,
-        format: u32,
-        width: u32,
-        height: u32,
-        out: *mut RawImage,
-    ) -> Status,
+    pub alloc_image: AllocImageFn,
     /// Sets a non-image output port (scalar, path, table); the host copies
     /// the value before returning.
     pub set_output: unsafe extern "C" fn(ctx: *mut c_void, port: u32, value: *const RawValue) -> Status,

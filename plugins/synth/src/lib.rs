@@ -107,13 +107,47 @@ impl Shape {
         }
     }
 
-    /// The rows `y` (pixel centres) the shape can contain lie in this range.
-    fn rows(&self) -> (f64, f64) {
+    /// A box holding every point the shape contains.
+    fn bounds(&self) -> Bounds {
         match *self {
-            Shape::Ellipse { cy, rx, ry, .. } => (cy - rx.max(ry), cy + rx.max(ry)),
-            Shape::Rect { y0, y1, .. } => (y0, y1),
+            Shape::Ellipse { cx, cy, rx, ry, .. } => {
+                let r = rx.max(ry);
+                Bounds {
+                    x0: cx - r,
+                    x1: cx + r,
+                    y0: cy - r,
+                    y1: cy + r,
+                }
+            }
+            Shape::Rect { x0, y0, x1, y1 } => Bounds { x0, x1, y0, y1 },
         }
     }
+}
+
+/// A box holding every point a drawn shape contains.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Bounds {
+    pub(crate) x0: f64,
+    pub(crate) x1: f64,
+    pub(crate) y0: f64,
+    pub(crate) y1: f64,
+}
+
+/// The shapes (with their values) whose bounds reach row `fy`, in drawing
+/// order (the last one containing a pixel wins), each with its column
+/// range: the generators test only these, so drawing costs about pixels
+/// plus shapes per row rather than pixels × shapes.
+pub(crate) fn in_row<'a, S>(
+    shapes: &'a [(S, f64)],
+    bounds: &[Bounds],
+    fy: f64,
+) -> Vec<(&'a S, f64, f64, f64)> {
+    shapes
+        .iter()
+        .zip(bounds)
+        .filter(|(_, b)| fy >= b.y0 && fy <= b.y1)
+        .map(|((shape, value), b)| (shape, *value, b.x0, b.x1))
+        .collect()
 }
 
 /// Draws a scene: returns the grey image and the object mask (255 inside an
@@ -157,25 +191,18 @@ pub fn draw_scene(p: &SceneParams) -> (Image<u8>, Image<u8>) {
     let mut mask = Image::<u8>::new(p.width, p.height);
     let angle = rng.range(0.0, std::f64::consts::TAU);
     let (gx, gy) = (angle.cos(), angle.sin());
-    let rows: Vec<(f64, f64)> = shapes.iter().map(|(shape, _)| shape.rows()).collect();
+    let bounds: Vec<Bounds> = shapes.iter().map(|(shape, _)| shape.bounds()).collect();
     for y in 0..p.height {
-        // Only the shapes that reach this row, in drawing order (the last
-        // one containing a pixel wins), so the cost is not objects × pixels.
         let fy = y as f64 + 0.5;
-        let row_shapes: Vec<&(Shape, f64)> = shapes
-            .iter()
-            .zip(&rows)
-            .filter(|(_, (lo, hi))| fy >= *lo && fy <= *hi)
-            .map(|(shape, _)| shape)
-            .collect();
+        let row_shapes = in_row(&shapes, &bounds, fy);
         for x in 0..p.width {
             let fx = x as f64 + 0.5;
             // Linear shading across the frame, centred on grey 120.
             let t = ((fx / w - 0.5) * gx + (fy / h - 0.5) * gy) * p.shading;
             let mut level = 120.0 + t;
             let mut inside = false;
-            for (shape, object_level) in &row_shapes {
-                if shape.contains(fx, fy) {
+            for &(shape, object_level, x0, x1) in &row_shapes {
+                if fx >= x0 && fx <= x1 && shape.contains(fx, fy) {
                     level = object_level + 0.5 * t;
                     inside = true;
                 }

@@ -24,7 +24,7 @@
 //! processing, not to an ambiguous scene. Everything derives from `seed`
 //! through [`SplitMix64`], so a room is the same on every machine.
 
-use crate::SplitMix64;
+use crate::{in_row, Bounds, SplitMix64};
 use mmpipe_plugin_api::{Image, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext};
 
 /// Largest `lighting` accepted: the darkest corner keeps half the light, so
@@ -116,15 +116,25 @@ impl Obstacle {
         }
     }
 
-    /// A box `(x0, x1, y0, y1)` holding every point the obstacle contains.
-    fn bounds(&self) -> (f64, f64, f64, f64) {
+    /// A box holding every point the obstacle contains.
+    fn bounds(&self) -> Bounds {
         match *self {
             Obstacle::Box { cx, cy, hw, hh, .. } => {
                 let r = hw.hypot(hh);
-                (cx - r, cx + r, cy - r, cy + r)
+                Bounds {
+                    x0: cx - r,
+                    x1: cx + r,
+                    y0: cy - r,
+                    y1: cy + r,
+                }
             }
-            Obstacle::Disc { cx, cy, r } => (cx - r, cx + r, cy - r, cy + r),
-            Obstacle::Wall { x0, y0, x1, y1 } => (x0, x1, y0, y1),
+            Obstacle::Disc { cx, cy, r } => Bounds {
+                x0: cx - r,
+                x1: cx + r,
+                y0: cy - r,
+                y1: cy + r,
+            },
+            Obstacle::Wall { x0, y0, x1, y1 } => Bounds { x0, x1, y0, y1 },
         }
     }
 }
@@ -233,18 +243,10 @@ pub fn draw_room(p: &RoomParams) -> Room {
     let mut image = Image::<u8>::new(p.width, p.height);
     let mut obstacles = Image::<u8>::new(p.width, p.height);
     let mut clean = Image::<f32>::new(p.width, p.height);
-    let bounds: Vec<(f64, f64, f64, f64)> = shapes.iter().map(|(shape, _)| shape.bounds()).collect();
+    let bounds: Vec<Bounds> = shapes.iter().map(|(shape, _)| shape.bounds()).collect();
     for y in 0..p.height {
-        // The obstacles that reach this row, in drawing order (the last one
-        // containing a pixel wins), with their column ranges: the cost is
-        // not obstacles × pixels.
         let fy = y as f64 + 0.5;
-        let row_shapes: Vec<(&Obstacle, f64, f64, f64)> = shapes
-            .iter()
-            .zip(&bounds)
-            .filter(|(_, b)| fy >= b.2 && fy <= b.3)
-            .map(|((shape, r), b)| (shape, *r, b.0, b.1))
-            .collect();
+        let row_shapes = in_row(&shapes, &bounds, fy);
         for x in 0..p.width {
             let fx = x as f64 + 0.5;
             let mut reflectance = floor;
