@@ -35,8 +35,10 @@
 //! min-plus scan, computed by doubling in `u8` (`O(W log d)`, vectorized),
 //! with plain scans when a value saturates. Chessboard images are not done
 //! separably at all: the two raster scans of Rosenfeld & Pfaltz
-//! ([`chessboard_chamfer`]), exact for that metric, vectorize once the
-//! in-row part is written as a min-plus scan; only images with distances of
+//! ([`chessboard_chamfer`]), exact for that metric, vectorize across the
+//! row, and their in-row min-plus scans only visit the chunks where a run
+//! starts; the image is scanned as two halves in parallel, which then
+//! exchange distances across the cut. Only images with distances of
 //! 65 535 or more use the separable form (window path, then Meijster,
 //! Roerdink & Hesselink's L∞ envelope).
 //!
@@ -49,9 +51,9 @@
 //! accepts (at most 2^30 pixels, so `d² < 2^61`).
 //!
 //! Parallelism: bands of rows in both passes, with sizes fixed by the image
-//! size only ([`BAND`], [`ROWS_PER_CHUNK`]); the chessboard scans run on one
-//! thread (each row needs the previous one) and the conversion to `f32` on
-//! all. Every result is an exact integer (or its square root), so outputs
+//! size only ([`BAND`], [`ROWS_PER_CHUNK`]); the chessboard scans run as
+//! two tasks (one per half; each row needs the previous one) and the
+//! conversion to `f32` on all threads. Every result is an exact integer (or its square root), so outputs
 //! are bit-identical for any thread count.
 //! [`delta_p`] counts pixel pairs in integer histograms and sums the rest
 //! per band in order, so it is deterministic too.
@@ -60,7 +62,8 @@
 //! `chunks_mut`, each behind a `Mutex` that only its own task locks.
 
 use crate::par::Parallel;
-use mmpipe_plugin_api::{ImageView, OpError};
+use mmpipe_plugin_api::{ImageMut, ImageView, OpError};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 /// The column distance of a pixel whose column has no target pixel at all
@@ -514,10 +517,16 @@ pub trait Lane: Copy + Ord + Send + Sync + std::fmt::Debug + 'static {
     fn of(n: usize) -> Self;
     /// Saturating addition.
     fn sat_add(self, other: Self) -> Self;
+    /// `0` for the byte mask `0`, [`Lane::TOP`] for `0xFF`.
+    fn from_mask(mask: u8) -> Self;
 }
 
 impl Lane for u8 {
     const TOP: Self = u8::MAX;
+    #[inline(always)]
+    fn from_mask(mask: u8) -> Self {
+        mask
+    }
     #[inline(always)]
     fn of(n: usize) -> Self {
         n.min(255) as u8
@@ -531,6 +540,10 @@ impl Lane for u8 {
 impl Lane for u16 {
     const TOP: Self = u16::MAX;
     #[inline(always)]
+    fn from_mask(mask: u8) -> Self {
+        u16::from(mask) * 0x101
+    }
+    #[inline(always)]
     fn of(n: usize) -> Self {
         n.min(usize::from(u16::MAX)) as u16
     }
@@ -542,6 +555,10 @@ impl Lane for u16 {
 
 impl Lane for i16 {
     const TOP: Self = i16::MAX;
+    #[inline(always)]
+    fn from_mask(mask: u8) -> Self {
+        i16::from(mask as i8) & i16::MAX
+    }
     #[inline(always)]
     fn of(n: usize) -> Self {
         n.min(i16::MAX as usize) as i16
@@ -689,12 +706,12 @@ fn max_of<L: Lane>(a: &[L]) -> L {
 /// exceeds the cost of the nearest `q` not yet seen. `O(n log d)` for
 /// distances up to `d`, every pass a vectorized whole-row loop. `tmp` holds
 /// at least `a.len()` values.
-fn prefix_minplus<L: Lane>(a: &mut [L], tmp: &mut [L]) {
+pub(crate) fn prefix_minplus<L: Lane>(a: &mut [L], tmp: &mut [L]) {
     minplus::<L, false>(a, tmp)
 }
 
 /// `a[x] = min_{q ≥ x} a[q] + (q − x)`, as [`prefix_minplus`].
-fn suffix_minplus<L: Lane>(a: &mut [L], tmp: &mut [L]) {
+pub(crate) fn suffix_minplus<L: Lane>(a: &mut [L], tmp: &mut [L]) {
     minplus::<L, true>(a, tmp)
 }
 
@@ -782,103 +799,276 @@ fn lower_by_row<L: Lane>(other: &[L], row: &mut [L]) {
     }
 }
 
-/// Where a whole-image kernel writes its `f32` rows, one at a time.
-pub trait RowSink {
-    /// Row `y`, `width` pixels.
-    fn row(&mut self, y: usize) -> &mut [f32];
-}
-
-impl RowSink for mmpipe_plugin_api::ImageMut<'_, f32> {
-    fn row(&mut self, y: usize) -> &mut [f32] {
-        self.row_mut(y)
-    }
-}
-
-/// A caller-owned buffer: row `y` is `data[y·stride .. y·stride + width]`.
-#[derive(Debug)]
-pub struct StridedRows<'a> {
-    /// The pixels.
-    pub data: &'a mut [f32],
-    /// Pixels per row.
-    pub width: usize,
-    /// Pixels from one row to the next.
-    pub stride: usize,
-}
-
-impl RowSink for StridedRows<'_> {
-    fn row(&mut self, y: usize) -> &mut [f32] {
-        let at = y * self.stride;
-        &mut self.data[at..at + self.width]
-    }
-}
+/// Rows below which the chessboard transform is not split in halves.
+const CHAMFER_SPLIT_ROWS: usize = 64;
 
 /// The chessboard transform by the two raster scans of Rosenfeld & Pfaltz
 /// (1966), exact for the 8-neighbour distance: top to bottom,
 /// `D(x, y) = min(D₀, D(x ± 1 | x, y − 1) + 1, D(x − 1, y) + 1)`, then bottom
-/// to top with the mirrored neighbours, writing each final row to `out` as
-/// it is done. Each row is one vectorized three-way minimum of its
-/// neighbour row plus an in-row min-plus scan by doubling, so the cost per
-/// row grows only with the logarithm of its distances; the scans run in
-/// `u8` and are redone in `u16` when some distance reaches 255. Sequential
-/// over rows (each needs the previous one) and single-threaded, which is
-/// fast enough. Returns `false`, having written nothing useful, when the
+/// to top with the mirrored neighbours. Each row is one vectorized
+/// three-way minimum of its neighbour row plus an in-row min-plus scan that
+/// only visits the few chunks where a run starts
+/// ([`prefix_minplus_sparse`]).
+///
+/// The scans are sequential over rows, so the image is cut into a top and
+/// a bottom half, scanned as two parallel tasks, each as if the other half
+/// were empty. Then each half takes what the other offers: the shortest
+/// 8-path from a target in the bottom half to a pixel in the top crosses
+/// the bottom's first row at some pixel `b`, so the missing term is
+/// `min_b D_bottom(b) + d∞(p, b)`, which is the upward propagation
+/// `v(y) = min₃(v(y + 1)) + 1` from that row, merged with `min`, row by
+/// row, stopping at the first row it does not lower (the half's own
+/// distances grow by at most 1 per row, so nothing farther can change);
+/// and the same downwards into the bottom half. The conversion to `f32`
+/// runs over bands of rows on every thread.
+///
+/// The scans run in `u8` and are redone in `u16` when some distance
+/// reaches 255. Returns `false`, having written nothing useful, when the
 /// image has no target (every distance is then +∞) or distances of 65 535
 /// or more: the caller then takes the separable path.
-pub fn chessboard_chamfer<S: RowSink + ?Sized>(src: ImageView<'_, u8>, to_true: bool, out: &mut S) -> bool {
-    let (w, h) = (src.width(), src.height());
-    let any_target = src.rows().any(|r| r.iter().any(|&p| (p != 0) == to_true));
-    if w == 0 || h == 0 || !any_target {
-        return false;
-    }
-    chamfer_in::<u8, S>(src, to_true, out) || chamfer_in::<u16, S>(src, to_true, out)
-}
-
-fn chamfer_in<L: Lane + Into<f32>, S: RowSink + ?Sized>(
+pub fn chessboard_chamfer<P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, u8>,
     to_true: bool,
-    out: &mut S,
-) -> bool {
+    out: &mut ImageMut<'_, f32>,
+) -> Result<bool, OpError> {
     let (w, h) = (src.width(), src.height());
-    let mut d: Vec<L> = Vec::with_capacity(w * h);
-    let mut tmp = vec![L::TOP; w];
-    let zero = L::of(0);
-    let one = L::of(1);
+    if w == 0 || h == 0 {
+        return Ok(false);
+    }
+    Ok(match chamfer_in::<u8, P>(par, src, to_true, out)? {
+        Chamfer::Done => true,
+        Chamfer::NoTarget => false,
+        Chamfer::Saturated => chamfer_in::<u16, P>(par, src, to_true, out)? == Chamfer::Done,
+    })
+}
+
+/// How one attempt at the chamfer scans ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Chamfer {
+    /// Every row is written.
+    Done,
+    /// The image has no target pixel.
+    NoTarget,
+    /// Some distance reached the lane's top value.
+    Saturated,
+}
+
+fn chamfer_in<L: Lane + Into<f32>, P: Parallel + ?Sized>(
+    par: &P,
+    src: ImageView<'_, u8>,
+    to_true: bool,
+    out: &mut ImageMut<'_, f32>,
+) -> Result<Chamfer, OpError> {
+    let (w, h) = (src.width(), src.height());
+    let split = if h >= 2 * CHAMFER_SPLIT_ROWS { h / 2 } else { h };
+    let halves = [0..split, split..h];
+    let scans: [Mutex<Vec<L>>; 2] = [Mutex::new(Vec::new()), Mutex::new(Vec::new())];
+    let any_target = AtomicBool::new(false);
+    par.for_each(2, 1, &|tasks| {
+        for t in tasks {
+            if !halves[t].is_empty() {
+                let (d, any) = two_scans::<L>(src, halves[t].clone(), to_true);
+                any_target.fetch_or(any, Ordering::Relaxed);
+                *scans[t].lock().unwrap_or_else(|e| e.into_inner()) = d;
+            }
+        }
+    })?;
+    if !any_target.into_inner() {
+        return Ok(Chamfer::NoTarget);
+    }
+    let [top, bottom] = scans.map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner()));
+    let (top, bottom) = (Mutex::new(top), Mutex::new(bottom));
+    if split < h {
+        // What each half offers the other: its row next to the cut.
+        let top_edge = top.lock().unwrap_or_else(|e| e.into_inner())[(split - 1) * w..].to_vec();
+        let bottom_edge = bottom.lock().unwrap_or_else(|e| e.into_inner())[..w].to_vec();
+        par.for_each(2, 1, &|tasks| {
+            for t in tasks {
+                if t == 0 {
+                    let mut top = top.lock().unwrap_or_else(|e| e.into_inner());
+                    settle_from(&bottom_edge, top.chunks_exact_mut(w).rev());
+                } else {
+                    let mut bottom = bottom.lock().unwrap_or_else(|e| e.into_inner());
+                    settle_from(&top_edge, bottom.chunks_exact_mut(w));
+                }
+            }
+        })?;
+    }
+    let (top, bottom) = (
+        top.into_inner().unwrap_or_else(|e| e.into_inner()),
+        bottom.into_inner().unwrap_or_else(|e| e.into_inner()),
+    );
+    let saturated = AtomicBool::new(false);
+    let bands: Vec<Mutex<ImageMut<'_, f32>>> = out
+        .bands_mut(ROWS_PER_CHUNK)
+        .into_iter()
+        .map(Mutex::new)
+        .collect();
+    par.for_each(bands.len(), CHUNKS_PER_TASK, &|range| {
+        for b in range {
+            let mut band = bands[b].lock().unwrap_or_else(|e| e.into_inner());
+            for r in 0..band.height() {
+                let y = b * ROWS_PER_CHUNK + r;
+                let row = if y < split {
+                    &top[y * w..(y + 1) * w]
+                } else {
+                    &bottom[(y - split) * w..(y - split + 1) * w]
+                };
+                if to_f32(row, band.row_mut(r)) {
+                    saturated.store(true, Ordering::Relaxed);
+                }
+            }
+        }
+    })?;
+    Ok(if saturated.into_inner() {
+        Chamfer::Saturated
+    } else {
+        Chamfer::Done
+    })
+}
+
+/// Both raster scans over the rows `rows` of `src` alone: their distances,
+/// row after row, and whether they hold any target.
+fn two_scans<L: Lane>(src: ImageView<'_, u8>, rows: std::ops::Range<usize>, to_true: bool) -> (Vec<L>, bool) {
+    let w = src.width();
+    let n = rows.len();
+    let mut d: Vec<L> = Vec::with_capacity(w * n);
+    let mut offer = vec![L::TOP; w];
+    let (zero, one) = (L::of(0), L::of(1));
+    let mut any_target = false;
     // Top to bottom; each row is appended, so the buffer is never cleared
     // beforehand.
-    for y in 0..h {
-        let input = src.row(y);
-        if y == 0 {
-            d.extend(
-                input
-                    .iter()
-                    .map(|&p| if (p != 0) == to_true { zero } else { L::TOP }),
-            );
-        } else {
-            min3(&d[(y - 1) * w..y * w], &mut tmp);
-            d.extend(
-                tmp.iter()
-                    .zip(input)
-                    .map(|(&m, &p)| if (p != 0) == to_true { zero } else { m.sat_add(one) }),
-            );
+    for (i, y) in rows.enumerate() {
+        let start = d.len();
+        // Written in place (the row is in L1 after the fill), which
+        // vectorizes; `extend` from an iterator would not.
+        d.resize(start + w, L::TOP);
+        let (done, row) = d.split_at_mut(start);
+        if i > 0 {
+            min3(&done[(i - 1) * w..], &mut offer);
+            for m in offer.iter_mut() {
+                *m = m.sat_add(one);
+            }
         }
-        prefix_minplus(&mut d[y * w..], &mut tmp);
+        mark_targets(row, &offer, src.row(y), to_true);
+        any_target |= row.iter().fold(false, |any, &v| any | (v == zero));
+        // The neighbour-row minimum of a prefix-consistent row is
+        // prefix-consistent (`m(x) ≤ m(x − 1) + 1`): only this row's
+        // targets start runs, and those are short.
+        prefix_minplus_sparse(row);
     }
-    // Bottom to top, writing the final rows.
-    for y in (0..h).rev() {
-        let (head, tail) = d.split_at_mut((y + 1) * w);
-        let row = &mut head[y * w..];
-        if y + 1 < h {
+    // Bottom to top.
+    for i in (0..n).rev() {
+        let (head, tail) = d.split_at_mut((i + 1) * w);
+        let row = &mut head[i * w..];
+        if i + 1 < n {
             lower_by_row(&tail[..w], row);
         }
-        suffix_minplus(row, &mut tmp);
-        if row.iter().fold(false, |any, &v| any | (v == L::TOP)) {
-            return false;
-        }
-        for (o, &v) in out.row(y).iter_mut().zip(row.iter()) {
-            *o = v.into();
-        }
+        suffix_minplus_sparse(row);
     }
-    true
+    (d, any_target)
+}
+
+/// Lowers `rows` (in the order given, starting next to `edge`) by what the
+/// row `edge` beyond them offers: `v(0) = min₃(edge) + 1`,
+/// `row = min(row, v)`, `v(i + 1) = min₃(row) + 1`, until a row is left as
+/// it was. `rows` must hold exact (or saturated) chessboard distances to
+/// their own targets, so that a row left as it was ends the propagation.
+fn settle_from<'a, L: Lane>(edge: &[L], rows: impl Iterator<Item = &'a mut [L]>) {
+    let mut prev = edge.to_vec();
+    let mut offer = vec![L::TOP; edge.len()];
+    let one = L::of(1);
+    for row in rows {
+        min3(&prev, &mut offer);
+        let mut lowered = false;
+        for (v, &o) in row.iter_mut().zip(&offer) {
+            let o = o.sat_add(one);
+            lowered |= o < *v;
+            *v = (*v).min(o);
+        }
+        if !lowered {
+            return;
+        }
+        prev.copy_from_slice(row);
+    }
+}
+
+/// `out[x] = row[x]` as `f32`; whether any value is saturated.
+#[inline]
+fn to_f32<L: Lane + Into<f32>>(row: &[L], out: &mut [f32]) -> bool {
+    let mut top = false;
+    for (o, &v) in out.iter_mut().zip(row) {
+        top |= v == L::TOP;
+        *o = v.into();
+    }
+    top
+}
+
+/// `row[x] = 0` where `input[x]` is a target, `offer[x]` elsewhere; a
+/// branch-free select on equal-length slices, so it vectorizes.
+#[inline]
+fn mark_targets<L: Lane>(row: &mut [L], offer: &[L], input: &[u8], to_true: bool) {
+    let n = row.len();
+    let (offer, input) = (&offer[..n], &input[..n]);
+    // As `min(offer, 0 or TOP)` from a byte mask: a plain select here is
+    // compiled as a branch per pixel.
+    let flip = if to_true { 0 } else { u8::MAX };
+    for x in 0..n {
+        let keep = 0u8.wrapping_sub(u8::from(input[x] == 0)) ^ flip;
+        row[x] = offer[x].min(L::from_mask(keep));
+    }
+}
+
+/// Pixels per chunk of the sparse min-plus scans.
+const SPARSE_CHUNK: usize = 64;
+
+/// [`prefix_minplus`] for rows that already satisfy `a[x] ≤ a[x − 1] + 1`
+/// almost everywhere: chunk by chunk, a vectorized test finds whether any
+/// pixel breaks that rule against its (final) left neighbour; a chunk that
+/// breaks nothing is final as it is, and only the others are scanned one
+/// pixel at a time. Exact for every input; fast when the breaks are few.
+pub(crate) fn prefix_minplus_sparse<L: Lane>(a: &mut [L]) {
+    let n = a.len();
+    let one = L::of(1);
+    let mut x = 1;
+    while x < n {
+        let end = (x + SPARSE_CHUNK).min(n);
+        let broken = a[x..end]
+            .iter()
+            .zip(&a[x - 1..end - 1])
+            .fold(false, |any, (&v, &left)| any | (v > left.sat_add(one)));
+        if broken {
+            let mut run = a[x - 1];
+            for v in &mut a[x..end] {
+                run = (*v).min(run.sat_add(one));
+                *v = run;
+            }
+        }
+        x = end;
+    }
+}
+
+/// [`suffix_minplus`] the way [`prefix_minplus_sparse`] does the prefix.
+pub(crate) fn suffix_minplus_sparse<L: Lane>(a: &mut [L]) {
+    let n = a.len();
+    let one = L::of(1);
+    let mut end = n.saturating_sub(1);
+    while end > 0 {
+        let x = end.saturating_sub(SPARSE_CHUNK);
+        let broken = a[x..end]
+            .iter()
+            .zip(&a[x + 1..=end])
+            .fold(false, |any, (&v, &right)| any | (v > right.sat_add(one)));
+        if broken {
+            let mut run = a[end];
+            for v in a[x..end].iter_mut().rev() {
+                run = (*v).min(run.sat_add(one));
+                *v = run;
+            }
+        }
+        end = x;
+    }
 }
 
 /// Lower envelope of the parabolas `(x − q)² + g(q)²` over the columns `q`
@@ -1219,12 +1409,9 @@ pub fn distance_transform<P: Parallel + ?Sized>(
     }
     assert!(out.len() >= (h - 1) * stride + w, "output buffer too short");
     if metric == Metric::Chessboard {
-        let mut rows = StridedRows {
-            data: &mut *out,
-            width: w,
-            stride,
-        };
-        if chessboard_chamfer(src, to_true, &mut rows) {
+        let len = (h - 1) * stride + w;
+        let mut rows = ImageMut::from_slice(&mut out[..len], w, h, stride);
+        if chessboard_chamfer(par, src, to_true, &mut rows)? {
             return Ok(());
         }
     }

@@ -120,7 +120,7 @@ impl Operator for DistanceTransform {
         if w == 0 || h == 0 {
             return Ok(());
         }
-        if metric == Metric::Chessboard && kernels::chessboard_chamfer(src, to_true, &mut out) {
+        if metric == Metric::Chessboard && kernels::chessboard_chamfer(ctx, src, to_true, &mut out)? {
             return Ok(());
         }
         let cols = kernels::vertical_pass(ctx, src, to_true)?;

@@ -150,6 +150,62 @@ proptest! {
     }
 
     #[test]
+    fn sparse_minplus_scans_equal_plain_scans(values in proptest::collection::vec(0u16..400, 1..300), near in 0u8..3) {
+        // The chunked scans of the chessboard chamfer against a plain
+        // one-pixel-at-a-time scan, on rows that break the rule
+        // `a[x] ≤ a[x ± 1] + 1` often (`near = 0`) or rarely, across chunk
+        // boundaries, in both lane types.
+        let row: Vec<u16> = if near == 0 {
+            values
+        } else {
+            // Mostly a slope, with a few deep pits.
+            values.iter().enumerate().map(|(i, &v)| if v % 37 == 0 { 0 } else { 200 + (i as u16 % 50) }).collect()
+        };
+        let plain = |mut a: Vec<u16>, suffix: bool| {
+            if suffix { a.reverse(); }
+            for i in 1..a.len() { a[i] = a[i].min(a[i - 1].saturating_add(1)); }
+            if suffix { a.reverse(); }
+            a
+        };
+        for suffix in [false, true] {
+            let want = plain(row.clone(), suffix);
+            let mut got = row.clone();
+            let mut tmp = vec![0u16; got.len()];
+            if suffix { kernels::suffix_minplus_sparse(&mut got) } else { kernels::prefix_minplus_sparse(&mut got) }
+            prop_assert_eq!(&got, &want, "u16 suffix={}", suffix);
+            let mut doubling = row.clone();
+            if suffix { kernels::suffix_minplus(&mut doubling, &mut tmp) } else { kernels::prefix_minplus(&mut doubling, &mut tmp) }
+            prop_assert_eq!(&doubling, &want, "doubling suffix={}", suffix);
+            let narrow: Vec<u8> = row.iter().map(|&v| v.min(255) as u8).collect();
+            let want8: Vec<u8> = plain(narrow.iter().map(|&v| u16::from(v)).collect(), suffix).iter().map(|&v| v.min(255) as u8).collect();
+            let mut got8 = narrow.clone();
+            if suffix { kernels::suffix_minplus_sparse(&mut got8) } else { kernels::prefix_minplus_sparse(&mut got8) }
+            prop_assert_eq!(got8, want8, "u8 suffix={}", suffix);
+        }
+    }
+
+    #[test]
+    fn chessboard_chamfer_equals_brute_force_on_wide_images(img in prop_oneof![sparse_image(60..260, 1..24), binary_image(60..200, 1..6)]) {
+        // Rows wider than one chunk of the sparse scans.
+        let expected: Vec<f32> = brute_force(&img, Metric::Chessboard, true)
+            .into_iter()
+            .map(|v| expected_f32(v, Metric::Chessboard))
+            .collect();
+        prop_assert_eq!(transform(&img, Metric::Chessboard, true, 1), expected);
+    }
+
+    #[test]
+    fn chessboard_chamfer_halves_equal_brute_force(img in prop_oneof![sparse_image(1..40, 128..300), binary_image(1..12, 128..200)], threads in 1usize..3) {
+        // Tall enough to be cut in halves: each half takes the other's
+        // distances (including halves with no target at all).
+        let expected: Vec<f32> = brute_force(&img, Metric::Chessboard, true)
+            .into_iter()
+            .map(|v| expected_f32(v, Metric::Chessboard))
+            .collect();
+        prop_assert_eq!(transform(&img, Metric::Chessboard, true, threads), expected);
+    }
+
+    #[test]
     fn window_path_equals_envelope_scans(img in prop_oneof![binary_image(20..60, 1..8), sparse_image(20..60, 1..8)]) {
         for metric in METRICS {
             let cols = kernels::vertical_pass(&Serial, img.view(), true).unwrap();
