@@ -73,7 +73,9 @@ impl Sample for u8 {
         // saturating float-to-int `as` one lane at a time.
         #[allow(clippy::manual_clamp)] // `clamp` would keep NaN; `max` maps it to 0.
         let v = v.round().max(0.0).min(255.0);
-        exact_small_int(v) as u8
+        // Clamped again as an integer (a no-op on these values) so that the
+        // narrowing compiles to saturating packs, not a shuffle per lane.
+        (exact_small_int(v) as i32).clamp(0, 255) as u8
     }
 }
 
