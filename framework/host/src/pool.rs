@@ -52,10 +52,27 @@ pub fn size_class(len: usize) -> usize {
     len.div_ceil(step).saturating_mul(step)
 }
 
-/// One aligned allocation of `size` bytes, freed on drop.
+/// Buffers at least this large are mapped from the system on their own
+/// and, on Linux, backed by transparent huge pages.
+pub const HUGE_PAGE: usize = 2 << 20;
+
+/// One aligned, zero-initialised allocation of `size` bytes, freed on drop.
+///
+/// Blocks of [`HUGE_PAGE`] and more are anonymous memory maps on Unix:
+/// fresh pages read as zero without being written (the kernel zeroes a
+/// page when it is first touched, so a new image costs no separate
+/// clearing pass), and on Linux the map is advised to use 2 MiB pages.
+/// Image kernels stream through buffers of tens of MiB, and with 4 KiB
+/// pages every 4 KiB crossed needs its own TLB entry: measured on a 4096²
+/// u8 erosion, 1 thread, huge pages made a 3×3 window about 30% faster and
+/// a 15×15 window about 18% (numpy, whose arrays the Python peers use,
+/// advises huge pages for large arrays too).
 pub(crate) struct Block {
     ptr: NonNull<u8>,
     size: usize,
+    /// Bytes mapped at `ptr` when the block is a map of its own (`0` for
+    /// heap blocks).
+    mapped: usize,
 }
 
 // SAFETY: a `Block` owns its allocation exclusively, like a `Box<[u8]>`.
@@ -70,10 +87,46 @@ impl Block {
 
     /// A zeroed allocation of `size` bytes; `None` when the system refuses.
     fn zeroed(size: usize) -> Option<Block> {
+        #[cfg(unix)]
+        if size >= HUGE_PAGE {
+            return Self::mapped(size);
+        }
         let layout = Self::layout(size)?;
         // SAFETY: the layout has a non-zero size.
         let ptr = unsafe { std::alloc::alloc_zeroed(layout) };
-        NonNull::new(ptr).map(|ptr| Block { ptr, size })
+        NonNull::new(ptr).map(|ptr| Block { ptr, size, mapped: 0 })
+    }
+
+    /// A map of its own for `size` bytes, rounded up to whole huge pages.
+    #[cfg(unix)]
+    fn mapped(size: usize) -> Option<Block> {
+        let len = size.checked_next_multiple_of(HUGE_PAGE)?;
+        // SAFETY: an anonymous private map at an address the kernel picks;
+        // no existing memory is affected.
+        let ptr = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                len,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_PRIVATE | libc::MAP_ANONYMOUS,
+                -1,
+                0,
+            )
+        };
+        if ptr == libc::MAP_FAILED {
+            return None;
+        }
+        #[cfg(target_os = "linux")]
+        // SAFETY: the range is the map just made; the advice changes only
+        // how it is backed, never its contents, and a refusal is harmless.
+        unsafe {
+            libc::madvise(ptr, len, libc::MADV_HUGEPAGE);
+        }
+        NonNull::new(ptr.cast()).map(|ptr| Block {
+            ptr,
+            size,
+            mapped: len,
+        })
     }
 
     pub(crate) fn as_ptr(&self) -> *mut u8 {
@@ -98,6 +151,13 @@ impl Block {
 
 impl Drop for Block {
     fn drop(&mut self) {
+        #[cfg(unix)]
+        if self.mapped > 0 {
+            // SAFETY: `ptr` is the start of a map of `mapped` bytes made in
+            // `Block::mapped` and not unmapped since.
+            unsafe { libc::munmap(self.ptr.as_ptr().cast(), self.mapped) };
+            return;
+        }
         let layout = Self::layout(self.size).expect("layout was valid at allocation");
         // SAFETY: allocated in `zeroed` with this very layout.
         unsafe { std::alloc::dealloc(self.ptr.as_ptr(), layout) }
@@ -427,6 +487,26 @@ mod tests {
         let s = p.stats();
         assert_eq!((s.allocated, s.reused, s.kept, s.idle_buffers), (1, 1, 1, 0));
         assert_eq!(b.as_ptr() as usize % ALIGN, 0);
+    }
+
+    #[test]
+    fn huge_buffers_are_own_maps_zeroed_aligned_and_reused() {
+        // Big enough for its own map: zero on arrival, writable to the end,
+        // cleared on reuse, unmapped on drop.
+        let p = pool(1 << 26);
+        let len = 3 * HUGE_PAGE + 12_345;
+        let (mut a, _) = p.take(len).unwrap();
+        assert!(a.bytes(len).iter().all(|&x| x == 0));
+        assert_eq!(a.as_ptr() as usize % ALIGN, 0);
+        let ptr = a.as_ptr();
+        a.bytes_mut(len).fill(0x5A);
+        p.give(a);
+        let (b, _) = p.take(len).unwrap();
+        assert_eq!(b.as_ptr(), ptr);
+        assert!(b.bytes(len).iter().all(|&x| x == 0));
+        drop(b);
+        let (fresh, _) = p.take_with(2 * HUGE_PAGE, false).unwrap();
+        assert!(fresh.bytes(2 * HUGE_PAGE).iter().all(|&x| x == 0));
     }
 
     #[test]
