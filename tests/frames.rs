@@ -132,6 +132,39 @@ fn the_text_summary_gives_frames_per_second_and_verbose_gives_buffer_reuse() {
 }
 
 #[test]
+fn profile_over_frames_gives_each_nodes_median_p95_and_max() {
+    let dir = temp_dir("frames-profile");
+    let input = dir.join("camera");
+    frames(&input, &["f1.pgm", "f2.pgm", "f3.pgm", "f4.pgm"]);
+    let (code, _, err) = run(mmpipe()
+        .args(["run", PIPELINE, "--profile", "--frames"])
+        .arg(format!("image={}", input.display()))
+        .arg("--output")
+        .arg(dir.join("out")));
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("profile over 4 frames:"), "{err}");
+    assert!(
+        err.contains("median ms") && err.contains("p95 ms") && err.contains("max ms"),
+        "{err}"
+    );
+    // One row per node that ran, with median <= p95 <= max.
+    for (node, op) in [("smooth", "gaussian"), ("eroded", "erode"), ("dilated", "dilate")] {
+        let row = err
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(node))
+            .unwrap_or_else(|| panic!("no row for {node}: {err}"));
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(cells[1], op, "{row}");
+        let v: Vec<f64> = cells[2..5].iter().map(|c| c.parse().unwrap()).collect();
+        assert!(v[0] <= v[1] && v[1] <= v[2], "{row}");
+    }
+    assert!(
+        err.contains("total ") && err.contains(" ms over the frames on "),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_corrupt_frame_is_reported_and_the_rest_are_processed() {
     let dir = temp_dir("frames-corrupt");
     let input = dir.join("camera");

@@ -51,7 +51,7 @@ pub struct FramesRequest<'a> {
     pub output: Option<&'a Path>,
     /// Print the summary as JSON.
     pub json: bool,
-    /// Print the last frame's profile.
+    /// Print the per-node profile over every frame done.
     pub profile: bool,
     /// Print errors only.
     pub quiet: bool,
@@ -369,7 +369,7 @@ pub fn run(req: &FramesRequest<'_>, registry: &Registry, rt: &Runtime) -> ExitCo
     };
     let started = Instant::now();
     let mut frames: Vec<Frame> = Vec::with_capacity(count);
-    let mut last: Option<(String, RunOutput)> = None;
+    let mut profile = FramesProfile::default();
     for index in 0..count {
         let files: Vec<PathBuf> = lists.iter().map(|l| l[index].clone()).collect();
         let name = frame_name(index, count, &files[0]);
@@ -392,7 +392,7 @@ pub fn run(req: &FramesRequest<'_>, registry: &Registry, rt: &Runtime) -> ExitCo
             Ok(out) => {
                 let files = out.files.clone();
                 if req.profile {
-                    last = Some((name.clone(), out));
+                    profile.add(&out);
                 }
                 Outcome::Done { files }
             }
@@ -543,14 +543,95 @@ pub fn run(req: &FramesRequest<'_>, registry: &Registry, rt: &Runtime) -> ExitCo
             eprintln!("{}", pool_line(&buffers));
         }
     }
-    if let Some((name, out)) = &last {
-        eprintln!("profile of the last frame done, {name}:");
-        eprint!("{}", report::profile_table(out, rt.threads()));
+    if req.profile && profile.frames > 0 {
+        eprint!("{}", profile.table(rt.threads()));
     }
     if failed.is_empty() && not_run == 0 {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(crate::EXIT_RUN_FAILED)
+    }
+}
+
+/// Per-node wall times over the frames of a sequence, for `--profile`:
+/// a robot's loop cares about the typical and the worst frame of each
+/// node, not about one frame.
+#[derive(Debug, Default)]
+struct FramesProfile {
+    /// Frames added.
+    frames: usize,
+    /// Sum of the frames' run times.
+    total: Duration,
+    /// Per node, in first-seen order: its operator and its wall time in
+    /// every frame.
+    nodes: Vec<(String, String, Vec<Duration>)>,
+}
+
+impl FramesProfile {
+    fn add(&mut self, out: &RunOutput) {
+        self.frames += 1;
+        self.total += out.total;
+        for t in &out.timings {
+            match self.nodes.iter_mut().find(|(node, _, _)| *node == t.node) {
+                Some((_, _, walls)) => walls.push(t.wall),
+                None => self.nodes.push((t.node.clone(), t.op.clone(), vec![t.wall])),
+            }
+        }
+    }
+
+    /// The table: per node the median, 95th percentile (nearest rank) and
+    /// largest wall time, and its share of all the frames' time; slowest
+    /// median first.
+    fn table(&self, threads: usize) -> String {
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        let mut rows: Vec<(&str, &str, f64, f64, f64, f64)> = self
+            .nodes
+            .iter()
+            .map(|(node, op, walls)| {
+                let mut sorted = walls.clone();
+                sorted.sort();
+                let rank =
+                    |q: f64| sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
+                let sum: Duration = sorted.iter().sum();
+                let share = 100.0 * sum.as_secs_f64() / self.total.as_secs_f64().max(1e-9);
+                (
+                    node.as_str(),
+                    op.as_str(),
+                    ms(rank(0.5)),
+                    ms(rank(0.95)),
+                    ms(*sorted.last().expect("one frame at least")),
+                    share,
+                )
+            })
+            .collect();
+        rows.sort_by(|a, b| b.2.total_cmp(&a.2).then_with(|| a.0.cmp(b.0)));
+        let width = rows.iter().map(|r| r.0.len()).max().unwrap_or(4).max(4);
+        let op_width = rows.iter().map(|r| r.1.len()).max().unwrap_or(2).max(2);
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "profile over {} frame{}:",
+            self.frames,
+            if self.frames == 1 { "" } else { "s" }
+        );
+        let _ = writeln!(
+            s,
+            "{:<width$}  {:<op_width$}  {:>10}  {:>10}  {:>10}  {:>6}",
+            "node", "op", "median ms", "p95 ms", "max ms", "%"
+        );
+        for (node, op, median, p95, max, share) in rows {
+            let _ = writeln!(
+                s,
+                "{node:<width$}  {op:<op_width$}  {median:>10.3}  {p95:>10.3}  {max:>10.3}  {share:>5.1}%"
+            );
+        }
+        let _ = writeln!(
+            s,
+            "total {:.3} ms over the frames on {threads} thread{}",
+            ms(self.total),
+            if threads == 1 { "" } else { "s" }
+        );
+        s
     }
 }
 

@@ -69,7 +69,7 @@ enum Command {
         /// Write relative output paths under DIR instead of the pipeline's output_dir.
         #[arg(long = "output-dir", value_name = "DIR")]
         output_dir: Option<PathBuf>,
-        /// Print the wall time of every node and the total.
+        /// Print the wall time of every node and the total (with --frames: each node's median, 95th percentile and largest time over the frames).
         #[arg(long)]
         profile: bool,
         /// Batch mode: write each input's outputs to DIR/<name>/ (inputs given as --input GLOB or --input INDEX.csv).
