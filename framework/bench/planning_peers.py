@@ -247,7 +247,7 @@ class FrameResult:
     fps_all: dict[int, list[float]] = field(default_factory=dict)
     median_ms: dict[int, Optional[float]] = field(default_factory=dict)
     failed: dict[int, int] = field(default_factory=dict)
-    profile: dict[str, float] = field(default_factory=dict)  # op -> ms, last frame, 1 thread
+    profile: dict[str, float] = field(default_factory=dict)  # op -> median ms over the frames, 1 thread
     plan_status: dict[str, int] = field(default_factory=dict)
     plan_steps: list[int] = field(default_factory=list)
     criterion_ms: Optional[float] = None
@@ -310,7 +310,8 @@ def bench_frames(args, root: Path, data: Path, threads: list[int]) -> FrameResul
         res.fps[t] = statistics.median(fps) if fps else None
         res.median_ms[t] = statistics.median(med) if med else None
         log(f"frames: {t} thread(s): {res.fps[t]} frames/s over {len(fps)} runs")
-    # Node timings of the last frame (1 thread), to show where a frame goes.
+    # Median node timings over the frames (1 thread; the first number after
+    # the operator in the `--profile` table), to show where a frame goes.
     r = run([args.mmpipe, "--threads", "1", "run", str(pipeline), "--frames", str(frames), "--output", str(out),
              "--profile"])
     for line in r.stderr.splitlines() + r.stdout.splitlines():
@@ -746,7 +747,7 @@ def write_report(args, root: Path, lm: Optional[LandmapResult], fr: Optional[Fra
             f"{FRAME_GOAL}; no save node. The figure is the median of {args.fps_runs} sequences after one warm-up "
             f"sequence (frames/s of each: {runs}). Frames failed or not run: "
             + ", ".join(f"{fr.failed.get(t, 0)} at {t} thread(s)" for t in threads) + ".",
-            f"- Where a frame's time goes (node wall times of the last frame, 1 thread, `--profile`): {prof}; "
+            f"- Where a frame's time goes (median node wall times over the frames, 1 thread, `--profile`): {prof}; "
             "the rest is the executor and the sequence loop.",
             f"- What the plans do (10 frames spread over the sequence, replayed with `mmpipe apply`, outside the "
             f"timing): {status}; {steps}. With a = 0.1 the Eq. 3 walk often stops before the goal "
