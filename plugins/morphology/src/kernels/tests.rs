@@ -409,6 +409,51 @@ fn f32_nan_does_not_panic() {
 }
 
 #[test]
+fn nan_in_the_middle_of_a_tall_image_matches_the_reference() {
+    // A NaN read by two neighbouring bands (default band heights), and
+    // the bands around them NaN-free: every row must come out as the
+    // reference says, for erosion, dilation, the gradient and the
+    // Laplacian, alone and fused.
+    let (w, h) = (23, 300);
+    let mut img = Image::from_fn(w, h, |x, y| ((x * 31 + y * 17) % 97) as f32 - 40.0);
+    img.pixels_mut()[170 * w + 5] = f32::NAN;
+    img.pixels_mut()[171 * w + 6] = f32::NAN;
+    for text in ["square:3", "square:15", "rect:5x31", "disk:3"] {
+        let s = se(text);
+        for erosion in [true, false] {
+            assert_eq!(
+                run_kernel(&img, &s, erosion),
+                reference(&img, &s, erosion),
+                "{text} {erosion}"
+            );
+        }
+        let g = run_f32(|d| gradient(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        assert_eq!(
+            bits(g.pixels()),
+            bits(&reference_gradient(&img, &s)),
+            "{text} gradient"
+        );
+        let l = run_f32(|d| laplacian(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        assert_eq!(
+            bits(l.pixels()),
+            bits(&reference_laplacian(&img, &s)),
+            "{text} laplacian"
+        );
+        let (mut rho, mut lap) = (Image::<f32>::new(w, h), Image::<f32>::new(w, h));
+        gradient_laplacian(
+            &Sequential,
+            img.view(),
+            &s,
+            &mut rho.view_mut(),
+            &mut lap.view_mut(),
+        )
+        .unwrap();
+        assert_eq!(bits(rho.pixels()), bits(g.pixels()), "{text} fused gradient");
+        assert_eq!(bits(lap.pixels()), bits(l.pixels()), "{text} fused laplacian");
+    }
+}
+
+#[test]
 fn every_driver_gives_the_same_bits() {
     let img = Image::from_fn(67, 150, |x, y| {
         ((x * 7919 + y * 104729) % 1000) as f32 * 0.37 - 100.0
