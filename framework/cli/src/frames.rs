@@ -452,13 +452,7 @@ pub fn run(req: &FramesRequest<'_>, registry: &Registry, rt: &Runtime) -> ExitCo
     } else {
         walls.iter().sum::<Duration>() / walls.len() as u32
     };
-    let median = if walls.is_empty() {
-        Duration::ZERO
-    } else if walls.len() % 2 == 1 {
-        walls[walls.len() / 2]
-    } else {
-        (walls[walls.len() / 2 - 1] + walls[walls.len() / 2]) / 2
-    };
+    let median = median(&walls);
     let fps = done.len() as f64 / total.as_secs_f64().max(1e-9);
     let written: usize = done
         .iter()
@@ -543,13 +537,24 @@ pub fn run(req: &FramesRequest<'_>, registry: &Registry, rt: &Runtime) -> ExitCo
             eprintln!("{}", pool_line(&buffers));
         }
     }
-    if req.profile && profile.frames > 0 {
+    if profile.frames > 0 {
         eprint!("{}", profile.table(rt.threads()));
     }
     if failed.is_empty() && not_run == 0 {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(crate::EXIT_RUN_FAILED)
+    }
+}
+
+/// The median of sorted durations (the mean of the middle two for an even
+/// count; zero for none): the sequence summary's and the profile's.
+fn median(sorted: &[Duration]) -> Duration {
+    let n = sorted.len();
+    match n {
+        0 => Duration::ZERO,
+        _ if n % 2 == 1 => sorted[n / 2],
+        _ => (sorted[n / 2 - 1] + sorted[n / 2]) / 2,
     }
 }
 
@@ -579,7 +584,8 @@ impl FramesProfile {
         }
     }
 
-    /// The table: per node the median, 95th percentile (nearest rank) and
+    /// The table: per node the median (as the sequence summary takes it),
+    /// 95th percentile (nearest rank) and
     /// largest wall time, and its share of all the frames' time; slowest
     /// median first.
     fn table(&self, threads: usize) -> String {
@@ -590,15 +596,15 @@ impl FramesProfile {
             .map(|(node, op, walls)| {
                 let mut sorted = walls.clone();
                 sorted.sort();
-                let rank =
-                    |q: f64| sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
+                // Nearest rank.
+                let p95 = sorted[((0.95 * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
                 let sum: Duration = sorted.iter().sum();
                 let share = 100.0 * sum.as_secs_f64() / self.total.as_secs_f64().max(1e-9);
                 (
                     node.as_str(),
                     op.as_str(),
-                    ms(rank(0.5)),
-                    ms(rank(0.95)),
+                    ms(median(&sorted)),
+                    ms(p95),
                     ms(*sorted.last().expect("one frame at least")),
                     share,
                 )

@@ -70,9 +70,6 @@ pub const HUGE_PAGE: usize = 2 << 20;
 pub(crate) struct Block {
     ptr: NonNull<u8>,
     size: usize,
-    /// Bytes mapped at `ptr` when the block is a map of its own (`0` for
-    /// heap blocks).
-    mapped: usize,
 }
 
 // SAFETY: a `Block` owns its allocation exclusively, like a `Box<[u8]>`.
@@ -94,13 +91,25 @@ impl Block {
         let layout = Self::layout(size)?;
         // SAFETY: the layout has a non-zero size.
         let ptr = unsafe { std::alloc::alloc_zeroed(layout) };
-        NonNull::new(ptr).map(|ptr| Block { ptr, size, mapped: 0 })
+        NonNull::new(ptr).map(|ptr| Block { ptr, size })
+    }
+
+    /// Whether the block is a map of its own ([`Block::mapped`]).
+    #[cfg(unix)]
+    fn is_mapped(&self) -> bool {
+        self.size >= HUGE_PAGE
+    }
+
+    /// Bytes mapped for a block of `size` bytes: whole huge pages.
+    #[cfg(unix)]
+    fn mapped_len(size: usize) -> Option<usize> {
+        size.checked_next_multiple_of(HUGE_PAGE)
     }
 
     /// A map of its own for `size` bytes, rounded up to whole huge pages.
     #[cfg(unix)]
     fn mapped(size: usize) -> Option<Block> {
-        let len = size.checked_next_multiple_of(HUGE_PAGE)?;
+        let len = Self::mapped_len(size)?;
         // SAFETY: an anonymous private map at an address the kernel picks;
         // no existing memory is affected.
         let ptr = unsafe {
@@ -122,11 +131,7 @@ impl Block {
         unsafe {
             libc::madvise(ptr, len, libc::MADV_HUGEPAGE);
         }
-        NonNull::new(ptr.cast()).map(|ptr| Block {
-            ptr,
-            size,
-            mapped: len,
-        })
+        NonNull::new(ptr.cast()).map(|ptr| Block { ptr, size })
     }
 
     pub(crate) fn as_ptr(&self) -> *mut u8 {
@@ -152,10 +157,11 @@ impl Block {
 impl Drop for Block {
     fn drop(&mut self) {
         #[cfg(unix)]
-        if self.mapped > 0 {
-            // SAFETY: `ptr` is the start of a map of `mapped` bytes made in
+        if self.is_mapped() {
+            let len = Self::mapped_len(self.size).expect("the map was made with this length");
+            // SAFETY: `ptr` is the start of a map of `len` bytes made in
             // `Block::mapped` and not unmapped since.
-            unsafe { libc::munmap(self.ptr.as_ptr().cast(), self.mapped) };
+            unsafe { libc::munmap(self.ptr.as_ptr().cast(), len) };
             return;
         }
         let layout = Self::layout(self.size).expect("layout was valid at allocation");

@@ -878,11 +878,11 @@ fn chamfer_in<L: Lane + Into<f32>, P: Parallel + ?Sized>(
         return Ok(Chamfer::NoTarget);
     }
     let [top, bottom] = scans.map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner()));
-    let (top, bottom) = (Mutex::new(top), Mutex::new(bottom));
-    if split < h {
+    let (top, bottom) = if split < h {
         // What each half offers the other: its row next to the cut.
-        let top_edge = top.lock().unwrap_or_else(|e| e.into_inner())[(split - 1) * w..].to_vec();
-        let bottom_edge = bottom.lock().unwrap_or_else(|e| e.into_inner())[..w].to_vec();
+        let top_edge = top[(split - 1) * w..].to_vec();
+        let bottom_edge = bottom[..w].to_vec();
+        let (top, bottom) = (Mutex::new(top), Mutex::new(bottom));
         par.for_each(2, 1, &|tasks| {
             for t in tasks {
                 if t == 0 {
@@ -894,11 +894,13 @@ fn chamfer_in<L: Lane + Into<f32>, P: Parallel + ?Sized>(
                 }
             }
         })?;
-    }
-    let (top, bottom) = (
-        top.into_inner().unwrap_or_else(|e| e.into_inner()),
-        bottom.into_inner().unwrap_or_else(|e| e.into_inner()),
-    );
+        (
+            top.into_inner().unwrap_or_else(|e| e.into_inner()),
+            bottom.into_inner().unwrap_or_else(|e| e.into_inner()),
+        )
+    } else {
+        (top, bottom)
+    };
     let saturated = AtomicBool::new(false);
     let bands: Vec<Mutex<ImageMut<'_, f32>>> = out
         .bands_mut(ROWS_PER_CHUNK)
