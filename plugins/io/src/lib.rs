@@ -141,7 +141,7 @@ fn emit<S: Copy + Sync, T: Pixel>(
     if samples.len() < row_len * height {
         return Err(OpError::internal("decoder returned fewer samples than its size"));
     }
-    let mut out = ctx.alloc::<T>("image", width, height)?;
+    let mut out = ctx.alloc_for_overwrite::<T>("image", width, height)?;
     out.par_rows(ctx, |y, row| {
         let src = &samples[y * row_len..(y + 1) * row_len];
         for (o, px) in row.iter_mut().zip(src.chunks_exact(channels)) {

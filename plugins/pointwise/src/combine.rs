@@ -243,7 +243,7 @@ impl Operator for Combine {
         };
         match ctx.str("output")? {
             "grayf32" => {
-                let mut out = ctx.alloc::<f32>("image", w, h)?;
+                let mut out = ctx.alloc_for_overwrite::<f32>("image", w, h)?;
                 out.par_rows(ctx, |y, row| {
                     for (o, v) in row.iter_mut().zip(sum_row(y)) {
                         *o = v as f32;
@@ -251,7 +251,7 @@ impl Operator for Combine {
                 })
             }
             "gray8" => {
-                let mut out = ctx.alloc::<u8>("image", w, h)?;
+                let mut out = ctx.alloc_for_overwrite::<u8>("image", w, h)?;
                 out.par_rows(ctx, |y, row| {
                     for (o, v) in row.iter_mut().zip(sum_row(y)) {
                         *o = saturate(v, 255.0) as u8;
@@ -259,7 +259,7 @@ impl Operator for Combine {
                 })
             }
             "gray16" => {
-                let mut out = ctx.alloc::<u16>("image", w, h)?;
+                let mut out = ctx.alloc_for_overwrite::<u16>("image", w, h)?;
                 out.par_rows(ctx, |y, row| {
                     for (o, v) in row.iter_mut().zip(sum_row(y)) {
                         *o = saturate(v, 65535.0) as u16;

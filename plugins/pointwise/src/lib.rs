@@ -226,7 +226,7 @@ fn invert_into<T: mmpipe_plugin_api::Pixel>(
     src: ImageView<'_, T>,
     f: impl Fn(T) -> T + Sync,
 ) -> Result<(), OpError> {
-    let mut out = ctx.alloc::<T>("image", src.width(), src.height())?;
+    let mut out = ctx.alloc_for_overwrite::<T>("image", src.width(), src.height())?;
     out.par_rows(ctx, |y, row| {
         for (o, &p) in row.iter_mut().zip(src.row(y)) {
             *o = f(p);

@@ -110,7 +110,7 @@ fn gray8<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, u8>, OpEr
 }
 
 fn copy_out(ctx: &RunContext<'_>, port: &str, img: &Image<u8>) -> Result<(), OpError> {
-    let mut out = ctx.alloc::<u8>(port, img.width(), img.height())?;
+    let mut out = ctx.alloc_for_overwrite::<u8>(port, img.width(), img.height())?;
     let w = img.width();
     out.par_rows(ctx, |y, row| {
         row.copy_from_slice(&img.pixels()[y * w..(y + 1) * w])
@@ -268,7 +268,7 @@ impl Operator for BinarizeSymbols {
         } else {
             0.0
         };
-        let mut out = ctx.alloc::<u8>("image", symbols.width(), symbols.height())?;
+        let mut out = ctx.alloc_for_overwrite::<u8>("image", symbols.width(), symbols.height())?;
         out.par_rows(ctx, |y, row| {
             for (o, &m) in row.iter_mut().zip(symbols.row(y)) {
                 *o = if rule.apply(m, mgt) { 255 } else { 0 };
