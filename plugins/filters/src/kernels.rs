@@ -51,13 +51,33 @@ pub trait Sample: Pixel {
     const TILED: bool;
 }
 
-/// The integer value of `v`, an integer-valued float in `0..2^23`: adding
-/// 2^23 puts the integer in the low mantissa bits exactly. Pure bit
-/// arithmetic, so it vectorizes where `v as u32` does not.
+/// `v` rounded to nearest (half away from zero) and saturated to
+/// `0..=max` (NaN gives 0), as an integer: the same as `v.round() as u8`
+/// (or `u16`), in four vector instructions (`maxps`, `minps`, `addps`,
+/// `cvttps2dq`) instead of a rounding, two clamps and a conversion.
+///
+/// Clamping first leaves `c ∈ [0, max]`, where half-away rounding is
+/// `trunc(c + 0.49999997)` (the largest float below ½): adding ½ itself
+/// would round `0.49999997 + 0.5` up to 1, and for ties `k + ½` the sum
+/// `k + 0.99999997` rounds to `k + 1` (`integer_conversion_matches_as`
+/// checks every float near each integer and tie, and a sample of all of
+/// them).
 #[inline(always)]
-fn exact_small_int(v: f32) -> u32 {
-    debug_assert!((0.0..8_388_608.0).contains(&v) && v == v.trunc());
-    (v + 8_388_608.0).to_bits() - 0x4B00_0000
+fn round_saturating(v: f32, max: f32) -> i32 {
+    debug_assert!((0.0..=65535.0).contains(&max));
+    // Written as selects so that they compile to `maxps` / `minps`, whose
+    // NaN rule (the second operand) maps NaN to 0.
+    let c = if v > 0.0 { v } else { 0.0 };
+    let c = if c < max { c } else { max };
+    // `as i32` would saturate, which LLVM does one lane at a time; this is
+    // a measured kernel (the conversion of every output pixel).
+    #[allow(unsafe_code)]
+    // SAFETY: `c + 0.49999997` lies in `[0, max + 1)` with `max` at most
+    // 65535 (both callers), so it is finite and its truncation fits in an
+    // `i32`, as `to_int_unchecked` requires.
+    unsafe {
+        (c + 0.499_999_97).to_int_unchecked::<i32>()
+    }
 }
 
 impl Sample for u8 {
@@ -68,14 +88,9 @@ impl Sample for u8 {
     }
     #[inline(always)]
     fn from_f32(v: f32) -> Self {
-        // The same as `v.round() as u8` (saturating, NaN to 0: `max`
-        // ignores NaN), written so that it vectorizes: LLVM converts a
-        // saturating float-to-int `as` one lane at a time.
-        #[allow(clippy::manual_clamp)] // `clamp` would keep NaN; `max` maps it to 0.
-        let v = v.round().max(0.0).min(255.0);
         // Clamped again as an integer (a no-op on these values) so that the
         // narrowing compiles to saturating packs, not a shuffle per lane.
-        (exact_small_int(v) as i32).clamp(0, 255) as u8
+        round_saturating(v, 255.0).clamp(0, 255) as u8
     }
 }
 
@@ -87,10 +102,7 @@ impl Sample for u16 {
     }
     #[inline(always)]
     fn from_f32(v: f32) -> Self {
-        // As for u8: `v.round() as u16`, in a form that vectorizes.
-        #[allow(clippy::manual_clamp)] // As for u8: NaN must become 0.
-        let v = v.round().max(0.0).min(65535.0);
-        exact_small_int(v) as u16
+        round_saturating(v, 65535.0).clamp(0, 65535) as u16
     }
 }
 
@@ -745,23 +757,33 @@ mod tests {
 
     #[test]
     fn integer_conversion_matches_as() {
-        let mut v = -3.0f32;
-        while v < 70000.0 {
-            assert_eq!(u8::from_f32(v), v.round() as u8, "{v}");
-            assert_eq!(u16::from_f32(v), v.round() as u16, "{v}");
-            v += if v < 300.0 { 0.25 } else { 97.5 };
+        let check = |v: f32| {
+            assert_eq!(u8::from_f32(v), v.round() as u8, "{v:e} ({:#x})", v.to_bits());
+            assert_eq!(u16::from_f32(v), v.round() as u16, "{v:e} ({:#x})", v.to_bits());
+        };
+        // Every float within 64 ulps of each integer and each tie k + ½
+        // where u8 or u16 rounding changes (and of 0, ½, the limits).
+        let near = |x: f32| {
+            let bits = x.to_bits() as i64;
+            (-64..=64).filter_map(move |d| u32::try_from(bits + d).ok().map(f32::from_bits))
+        };
+        let u8_points = (0..=257).flat_map(|k| [k as f32, k as f32 + 0.5]);
+        let u16_points = (65530..=65537).flat_map(|k| [k as f32, k as f32 + 0.5]);
+        for x in u8_points.chain(u16_points) {
+            near(x).chain(near(-x)).for_each(check);
         }
+        // A sample of every bit pattern: finite, infinite, NaN, subnormal.
+        (0..=u32::MAX).step_by(4099).map(f32::from_bits).for_each(check);
         for v in [
             f32::NAN,
+            -f32::NAN,
             f32::INFINITY,
             f32::NEG_INFINITY,
-            254.5,
-            255.49,
-            65534.5,
+            0.499_999_97,
             1e30,
+            -1e30,
         ] {
-            assert_eq!(u8::from_f32(v), v.round() as u8, "{v}");
-            assert_eq!(u16::from_f32(v), v.round() as u16, "{v}");
+            check(v);
         }
     }
 

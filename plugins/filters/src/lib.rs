@@ -11,8 +11,9 @@
 //! default. This file is the operator glue; the kernels live in [`kernels`]
 //! and [`variance`], and both are measured against OpenCV
 //! (`framework/bench/run-peers.sh`), which is why their inner loops are
-//! compiled for AVX2 as well ([`isa`], the crate's only `unsafe`, with the
-//! row-band splitting in [`bands`]).
+//! compiled for AVX2 as well ([`isa`], the crate's `unsafe`, with the
+//! row-band splitting in [`bands`] and the float-to-integer conversion of
+//! every output pixel in [`kernels`]).
 #![deny(unsafe_code)]
 
 #[allow(unsafe_code)]
