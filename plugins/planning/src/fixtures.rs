@@ -7,93 +7,31 @@
 
 use crate::landmap::Landmap;
 use crate::weighted::WeightedPlanner;
+use mmpipe_oracle::{case_id, compare_images, load_png, params, Fixtures, Grid};
 use mmpipe_plugin_api::testing;
-use mmpipe_plugin_api::{Image, Value};
+use mmpipe_plugin_api::Value;
 use serde_json::Value as Json;
-use std::path::{Path, PathBuf};
 
-const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/fixtures");
-
-fn load_png(path: &Path) -> Result<Image<u8>, String> {
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let g = img.to_luma8();
-    let (w, h) = g.dimensions();
-    Ok(Image::from_vec(w as usize, h as usize, g.into_raw()))
-}
-
-fn json_to_value(v: &Json) -> Value {
-    match v {
-        Json::Bool(b) => Value::Bool(*b),
-        Json::Number(n) => n
-            .as_i64()
-            .map(Value::Int)
-            .unwrap_or_else(|| Value::Float(n.as_f64().unwrap())),
-        Json::String(s) => Value::Str(s.clone()),
-        Json::Array(items) => Value::List(items.iter().map(json_to_value).collect()),
-        Json::Object(entries) => Value::Table(
-            entries
-                .iter()
-                .map(|(k, v)| (k.clone(), json_to_value(v)))
-                .collect(),
-        ),
-        Json::Null => Value::Str(String::new()),
-    }
-}
-
-fn params(case: &Json) -> Result<Vec<(String, Value)>, String> {
-    Ok(case["params"]
-        .as_object()
-        .ok_or("no params")?
-        .iter()
-        .map(|(k, v)| (k.clone(), json_to_value(v)))
-        .collect())
-}
-
-fn input(dir: &Path, case: &Json, port: &str) -> Result<Image<u8>, String> {
-    load_png(
-        &dir.join(
-            case["inputs"][port]
-                .as_str()
-                .ok_or_else(|| format!("no input `{port}`"))?,
-        ),
-    )
-}
-
-fn run_landmap(dir: &Path, case: &Json) -> Result<(), String> {
-    let map = input(dir, case, "map")?;
+/// Runs one `landmap` case (its rule is `exact`: pixel for pixel).
+fn run_landmap(fx: &Fixtures, case: &Json) -> Result<(), String> {
+    let map = load_png(&fx.input_path(case, "map")?)?;
     let params = params(case)?;
     let params: Vec<(&str, Value)> = params.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
     let out = testing::run(&Landmap, &[("map", map.into())], &params).map_err(|e| e.to_string())?;
-    let actual = out
-        .image("image")
-        .as_gray8()
-        .ok_or("output is not gray8")?
-        .clone();
-    let expected = load_png(&dir.join(case["expected"].as_str().ok_or("no expected file")?))?;
-    if (actual.width(), actual.height()) != (expected.width(), expected.height()) {
-        return Err("size differs".into());
+    let actual = out.image("image");
+    if actual.as_gray8().is_none() {
+        return Err("output is not gray8".into());
     }
-    let bad: Vec<usize> = (0..actual.pixels().len())
-        .filter(|&i| actual.pixels()[i] != expected.pixels()[i])
-        .collect();
-    if let Some(&i) = bad.first() {
-        let (x, y) = (i % actual.width(), i / actual.width());
-        return Err(format!(
-            "{} pixels differ, first at ({x}, {y}): got {}, expected {}",
-            bad.len(),
-            actual.pixels()[i],
-            expected.pixels()[i]
-        ));
-    }
-    Ok(())
+    let expected = Grid::of(&load_png(&fx.expected_path(case)?)?.into());
+    compare_images(&Grid::of(actual), &expected, case).map(|_| ())
 }
 
 fn close(a: f64, e: f64) -> bool {
     (a - e).abs() <= 1e-9 * e.abs().max(1.0)
 }
 
-fn run_planner(dir: &Path, case: &Json) -> Result<(), String> {
-    let land = input(dir, case, "landmap")?;
+fn run_planner(fx: &Fixtures, case: &Json) -> Result<(), String> {
+    let land = load_png(&fx.input_path(case, "landmap")?)?;
     let params = params(case)?;
     let params: Vec<(&str, Value)> = params.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
     let out =
@@ -158,28 +96,21 @@ fn run_planner(dir: &Path, case: &Json) -> Result<(), String> {
 
 #[test]
 fn oracle_cases() {
-    let dir = PathBuf::from(FIXTURES);
-    let Ok(text) = std::fs::read_to_string(dir.join("cases.json")) else {
-        eprintln!(
-            "WARNING: oracle fixtures not found at {}; skipping the landmap and weighted_planner fixture tests",
-            dir.display()
-        );
+    let Some(fx) = Fixtures::open("the landmap and weighted_planner fixture tests") else {
         return;
     };
-    let doc: Json = serde_json::from_str(&text).expect("cases.json is valid JSON");
-    let cases = doc["cases"].as_array().expect("cases.json has a `cases` list");
     let (mut landmaps, mut planners) = (0, 0);
     let mut failures = Vec::new();
-    for case in cases {
-        let id = case["id"].as_str().unwrap_or("<no id>");
+    for case in fx.cases() {
+        let id = case_id(case);
         let outcome = match case["op"].as_str() {
             Some("landmap") => {
                 landmaps += 1;
-                run_landmap(&dir, case)
+                run_landmap(&fx, case)
             }
             Some("weighted_planner") => {
                 planners += 1;
-                run_planner(&dir, case)
+                run_planner(&fx, case)
             }
             _ => continue,
         };

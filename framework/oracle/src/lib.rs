@@ -1,0 +1,362 @@
+//! # mmpipe-oracle
+//!
+//! What every plugin's oracle test needs, in one place: the fixtures of
+//! `shared/fixtures` (expected outputs computed independently with numpy and
+//! scipy, listed in `cases.json`), the readers for the files they name (PNG
+//! and 2-D `.npy` arrays), a case's parameters as operator [`Value`]s, and
+//! the `exact` / `abs` comparison rules for images.
+//!
+//! The fixtures are third-party data that lives beside the repository, not
+//! in it; [`Fixtures::open`] says loudly when they are missing and returns
+//! `None`, so that a plugin's test skips only its fixture cases and the rest
+//! of the suite still runs. A dev-dependency of the plugin crates: plugin
+//! authors' own crates never need it.
+
+use mmpipe_plugin_api::{Image, OwnedImage, Value};
+use serde_json::Value as Json;
+use std::path::{Path, PathBuf};
+
+/// Where the fixtures are: `shared/fixtures` beside the repository (this
+/// crate, like every plugin crate, sits two folders below the root).
+const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/fixtures");
+
+/// The oracle fixtures: their folder and the cases of `cases.json`.
+#[derive(Debug)]
+pub struct Fixtures {
+    dir: PathBuf,
+    cases: Vec<Json>,
+}
+
+impl Fixtures {
+    /// Reads `cases.json`. When the fixtures are missing, prints a warning
+    /// that `skipped` (what the caller will not test) is skipped and returns
+    /// `None`. Panics when `cases.json` is there but malformed: that is a
+    /// broken checkout, not a missing one.
+    pub fn open(skipped: &str) -> Option<Fixtures> {
+        Self::open_in(Path::new(FIXTURES), skipped)
+    }
+
+    /// [`Fixtures::open`] for the fixtures in `dir`.
+    pub fn open_in(dir: &Path, skipped: &str) -> Option<Fixtures> {
+        let Ok(text) = std::fs::read_to_string(dir.join("cases.json")) else {
+            eprintln!(
+                "WARNING: oracle fixtures not found at {}; skipping {skipped}",
+                dir.display()
+            );
+            return None;
+        };
+        let doc: Json = serde_json::from_str(&text).expect("cases.json is valid JSON");
+        let cases = doc["cases"]
+            .as_array()
+            .expect("cases.json has a `cases` list")
+            .clone();
+        Some(Fixtures {
+            dir: dir.to_path_buf(),
+            cases,
+        })
+    }
+
+    /// Every case, in file order.
+    pub fn cases(&self) -> &[Json] {
+        &self.cases
+    }
+
+    /// The path of a file a case names, relative to the fixtures.
+    pub fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// The file a case gives for input `port` (`case.inputs.<port>`).
+    pub fn input_path(&self, case: &Json, port: &str) -> Result<PathBuf, String> {
+        let file = case["inputs"][port]
+            .as_str()
+            .ok_or_else(|| format!("no input `{port}`"))?;
+        Ok(self.path(file))
+    }
+
+    /// The file a case gives as its expected output (`case.expected`).
+    pub fn expected_path(&self, case: &Json) -> Result<PathBuf, String> {
+        Ok(self.path(case["expected"].as_str().ok_or("no expected file")?))
+    }
+}
+
+/// A case's `id`, for messages.
+pub fn case_id(case: &Json) -> &str {
+    case["id"].as_str().unwrap_or("<no id>")
+}
+
+/// An image's size and its pixels as `f64`, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// `width × height` values.
+    pub data: Vec<f64>,
+}
+
+impl Grid {
+    /// The pixels of an operator's output.
+    pub fn of(img: &OwnedImage) -> Grid {
+        fn grid<T: Copy + Into<f64>>(w: usize, h: usize, pixels: &[T]) -> Grid {
+            Grid {
+                width: w,
+                height: h,
+                data: pixels.iter().map(|&p| p.into()).collect(),
+            }
+        }
+        match img {
+            OwnedImage::Gray8(i) => grid(i.width(), i.height(), i.pixels()),
+            OwnedImage::Gray16(i) => grid(i.width(), i.height(), i.pixels()),
+            OwnedImage::GrayF32(i) => grid(i.width(), i.height(), i.pixels()),
+        }
+    }
+}
+
+/// A PNG (or any format `image` decodes) as 8-bit grey.
+pub fn load_png(path: &Path) -> Result<Image<u8>, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let g = img.to_luma8();
+    let (w, h) = g.dimensions();
+    Ok(Image::from_vec(w as usize, h as usize, g.into_raw()))
+}
+
+/// A fixture `.npy` array: 2-D, C order, `<f4` or `<f8`.
+pub fn load_npy(path: &Path) -> Result<Grid, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if bytes.len() < 12 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(format!("{}: not a .npy file", path.display()));
+    }
+    let (header_len, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        _ => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+    };
+    let header = bytes
+        .get(start..start + header_len)
+        .ok_or_else(|| format!("{}: header runs past the end", path.display()))?;
+    let header = std::str::from_utf8(header).map_err(|e| format!("{}: {e}", path.display()))?;
+    if header.contains("'fortran_order': True") {
+        return Err(format!("{}: fortran order", path.display()));
+    }
+    let descr = ["<f4", "<f8"]
+        .into_iter()
+        .find(|d| header.contains(&format!("'descr': '{d}'")))
+        .ok_or_else(|| format!("{}: unsupported dtype in {header}", path.display()))?;
+    let shape = header
+        .split("'shape': (")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .ok_or_else(|| format!("{}: no shape in {header}", path.display()))?;
+    let dims: Vec<usize> = shape
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse()
+                .map_err(|e| format!("{}: shape {shape}: {e}", path.display()))
+        })
+        .collect::<Result<_, _>>()?;
+    let [height, width] = dims[..] else {
+        return Err(format!("{}: shape {shape} is not 2-D", path.display()));
+    };
+    let body = &bytes[start + header_len..];
+    let data: Vec<f64> = if descr == "<f4" {
+        body.chunks_exact(4)
+            .map(|c| f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])))
+            .collect()
+    } else {
+        body.chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect()
+    };
+    if data.len() != width * height {
+        return Err(format!(
+            "{}: {} values for {width}x{height}",
+            path.display(),
+            data.len()
+        ));
+    }
+    Ok(Grid { width, height, data })
+}
+
+/// An input image: a `.npy` array as grayf32, anything else as gray8.
+pub fn load_input(path: &Path) -> Result<OwnedImage, String> {
+    if path.extension().is_some_and(|e| e == "npy") {
+        let g = load_npy(path)?;
+        let pixels = g.data.iter().map(|&v| v as f32).collect();
+        Ok(Image::from_vec(g.width, g.height, pixels).into())
+    } else {
+        Ok(load_png(path)?.into())
+    }
+}
+
+/// An expected image: a `.npy` array, or a PNG's 8-bit grey levels.
+pub fn load_expected(path: &Path) -> Result<Grid, String> {
+    if path.extension().is_some_and(|e| e == "npy") {
+        load_npy(path)
+    } else {
+        Ok(Grid::of(&load_png(path)?.into()))
+    }
+}
+
+/// A JSON value as an operator parameter value (`null` as the empty
+/// string, which no fixture uses).
+pub fn json_to_value(v: &Json) -> Value {
+    match v {
+        Json::Bool(b) => Value::Bool(*b),
+        Json::Number(n) => n
+            .as_i64()
+            .map(Value::Int)
+            .unwrap_or_else(|| Value::Float(n.as_f64().unwrap_or(f64::NAN))),
+        Json::String(s) => Value::Str(s.clone()),
+        Json::Array(items) => Value::List(items.iter().map(json_to_value).collect()),
+        Json::Object(entries) => Value::Table(
+            entries
+                .iter()
+                .map(|(k, v)| (k.clone(), json_to_value(v)))
+                .collect(),
+        ),
+        Json::Null => Value::Str(String::new()),
+    }
+}
+
+/// A case's `params`, as operator parameters.
+pub fn params(case: &Json) -> Result<Vec<(String, Value)>, String> {
+    Ok(case["params"]
+        .as_object()
+        .ok_or("no params")?
+        .iter()
+        .map(|(k, v)| (k.clone(), json_to_value(v)))
+        .collect())
+}
+
+/// Compares an output image with the expected one by the case's rule
+/// (`compare = "exact"`, or `"abs"` with `tolerance`): `Ok` is the largest
+/// absolute difference, `Err` names the size mismatch or the worst pixel.
+/// NaN against anything but NaN counts as an infinite difference.
+pub fn compare_images(actual: &Grid, expected: &Grid, case: &Json) -> Result<f64, String> {
+    if (actual.width, actual.height) != (expected.width, expected.height) {
+        return Err(format!(
+            "size {}x{} != expected {}x{}",
+            actual.width, actual.height, expected.width, expected.height
+        ));
+    }
+    let tolerance = match case["compare"].as_str() {
+        Some("exact") => 0.0,
+        Some("abs") => case["tolerance"].as_f64().ok_or("abs without tolerance")?,
+        other => return Err(format!("unsupported compare rule {other:?}")),
+    };
+    let (mut worst, mut at) = (0.0f64, 0);
+    for (i, (a, e)) in actual.data.iter().zip(&expected.data).enumerate() {
+        let d = if a.is_nan() && e.is_nan() {
+            0.0
+        } else {
+            (a - e).abs()
+        };
+        if d > worst || d.is_nan() {
+            worst = if d.is_nan() { f64::INFINITY } else { d };
+            at = i;
+        }
+    }
+    if worst > tolerance {
+        let (x, y) = (at % actual.width, at / actual.width);
+        return Err(format!(
+            "max |diff| {worst} > {tolerance} at ({x}, {y}): got {}, expected {}",
+            actual.data[at], expected.data[at]
+        ));
+    }
+    Ok(worst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn grid(data: &[f64]) -> Grid {
+        Grid {
+            width: data.len(),
+            height: 1,
+            data: data.to_vec(),
+        }
+    }
+
+    #[test]
+    fn rules_accept_within_and_name_the_worst_pixel_beyond() {
+        let exact = json!({"compare": "exact"});
+        let abs = json!({"compare": "abs", "tolerance": 0.5});
+        assert_eq!(
+            compare_images(&grid(&[1.0, 2.0]), &grid(&[1.0, 2.0]), &exact),
+            Ok(0.0)
+        );
+        assert_eq!(
+            compare_images(&grid(&[1.0, 2.4]), &grid(&[1.0, 2.0]), &abs).map(|d| d > 0.39),
+            Ok(true)
+        );
+        let err = compare_images(&grid(&[1.0, 3.0]), &grid(&[1.0, 2.0]), &abs).unwrap_err();
+        assert!(err.contains("at (1, 0)"), "{err}");
+        let err = compare_images(&grid(&[f64::NAN]), &grid(&[1.0]), &abs).unwrap_err();
+        assert!(err.contains("inf"), "{err}");
+        assert_eq!(
+            compare_images(&grid(&[f64::NAN]), &grid(&[f64::NAN]), &exact),
+            Ok(0.0)
+        );
+        assert!(compare_images(&grid(&[1.0]), &grid(&[1.0, 2.0]), &exact).is_err());
+        assert!(compare_images(&grid(&[1.0]), &grid(&[1.0]), &json!({"compare": "rel"})).is_err());
+    }
+
+    #[test]
+    fn npy_arrays_of_both_float_widths_are_read() {
+        let dir = std::env::temp_dir().join(format!("mmpipe-oracle-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (descr, bytes) in [
+            (
+                "<f4",
+                [1.5f32, -2.0, 3.25]
+                    .iter()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect::<Vec<u8>>(),
+            ),
+            (
+                "<f8",
+                [1.5f64, -2.0, 3.25]
+                    .iter()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect(),
+            ),
+        ] {
+            let header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': (1, 3), }}\n");
+            let mut file = b"\x93NUMPY\x01\x00".to_vec();
+            file.extend_from_slice(&(header.len() as u16).to_le_bytes());
+            file.extend_from_slice(header.as_bytes());
+            file.extend_from_slice(&bytes);
+            let path = dir.join(format!("a{}.npy", &descr[1..]));
+            std::fs::write(&path, file).unwrap();
+            assert_eq!(load_npy(&path), Ok(grid(&[1.5, -2.0, 3.25])));
+        }
+        std::fs::write(dir.join("bad.npy"), b"not numpy").unwrap();
+        assert!(load_npy(&dir.join("bad.npy")).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn missing_fixtures_are_reported_and_skipped() {
+        assert!(Fixtures::open_in(Path::new("/nonexistent/fixtures"), "these tests").is_none());
+    }
+
+    #[test]
+    fn parameters_keep_their_json_types() {
+        let case = json!({"params": {"se": "square:3", "n": 3, "x": 0.5, "on": true, "at": [1, 2]}});
+        let p = params(&case).unwrap();
+        let get = |k: &str| p.iter().find(|(n, _)| n == k).unwrap().1.clone();
+        assert_eq!(get("se"), Value::Str("square:3".into()));
+        assert_eq!(get("n"), Value::Int(3));
+        assert_eq!(get("x"), Value::Float(0.5));
+        assert_eq!(get("on"), Value::Bool(true));
+        assert_eq!(get("at"), Value::List(vec![Value::Int(1), Value::Int(2)]));
+    }
+}
