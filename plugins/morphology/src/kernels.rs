@@ -81,10 +81,12 @@
 //! Min and max are exact, so results never depend on how rows are spread
 //! over threads or on the instruction set. For `f32`, NaN pixels are ignored
 //! like pixels outside the image: a window holding only NaN gets the
-//! identity (+∞ for erosion, −∞ for dilation). Bands whose source rows hold
-//! no NaN (checked first, with a vectorized scan) combine with a plain
-//! compare-and-select (one `minps`); bands that hold NaN use [`f32::min`] /
-//! [`f32::max`], which skip NaN, and map all-NaN windows to the identity.
+//! identity (+∞ for erosion, −∞ for dilation). Every band is first computed
+//! with a plain compare-and-select (one `minps`), checking each source row
+//! for NaN right after the band has read it (from cache, so the check costs
+//! no pass over memory; [`NanWatch`]); a band that read a NaN is computed
+//! again with [`f32::min`] / [`f32::max`], which skip NaN, and all-NaN
+//! windows are mapped to the identity.
 //! `-0.0` and `+0.0` compare equal; which of them a window of both yields is
 //! unspecified, but fixed for a given image and SE (never dependent on
 //! threads).
@@ -398,6 +400,14 @@ impl<T: MorphPixel> RowSink<T> {
             stream_row(&self.row, band.row_mut(i));
         } else {
             fill(band.row_mut(i));
+        }
+    }
+
+    /// Makes the streamed rows visible ([`stream_fence`]); a no-op for a
+    /// plain sink.
+    fn finish(&self) {
+        if self.stream {
+            stream_fence();
         }
     }
 
@@ -1037,34 +1047,98 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
         }
     }
 
-    /// Writes the rows of the band starting at `y0`; with `has_nan` (the
-    /// band reads NaN), windows that held only NaN get the identity.
+    /// Writes the rows of the band starting at `y0` and returns `true`.
+    /// With `watch`, every source row the band reads is checked for NaN
+    /// after the output row that read it, and at the first NaN the band
+    /// stops and returns `false`: its rows must be written again with the
+    /// NaN-skipping combines. With `has_nan`, windows that held only NaN get
+    /// the identity.
     fn band<S: RowOps>(
         &mut self,
         ops: S,
         y0: usize,
         band: &mut ImageMut<'_, T>,
         sink: &mut RowSink<T>,
+        mut watch: Option<NanWatch>,
         has_nan: bool,
-    ) {
+    ) -> bool {
         self.restart(y0);
-        sink.rows(band, |i, out| {
-            self.row(ops, y0 + i, out);
-            if has_nan {
-                ops.nan_to_identity::<T, O>(out);
+        let src = self.src;
+        let mut clean = true;
+        for i in 0..band.height() {
+            sink.put(band, i, |out| {
+                self.row(ops, y0 + i, out);
+                if has_nan {
+                    ops.nan_to_identity::<T, O>(out);
+                }
+            });
+            if let Some(watch) = &mut watch {
+                if !watch.clean_through(ops, src, y0 + i) {
+                    clean = false;
+                    break;
+                }
             }
-        });
+        }
+        sink.finish();
+        clean
+    }
+}
+
+/// Checks the source rows a band has read for NaN, so that a NaN-free band
+/// (nearly all of them) is computed once, with plain compare-and-select
+/// combines ([`NoNan`]), in a single pass over memory. The band calls
+/// [`NanWatch::clean_through`] after each output row: the rows that row
+/// read are still in cache, so the check costs no memory traffic. At the
+/// first NaN the band stops, and it is computed again with NaN-skipping
+/// combines (the rows written so far are overwritten; the plain combines
+/// only ever give wrong values on NaN, never fail). Checking the band's
+/// rows before computing it was a pass over memory of its own, and so was
+/// checking each row just before its first use (the check then waited for
+/// memory instead of the kernel): 4096² f32 `dilate`, square:15, 23.3 →
+/// 20.7 ms at 1 thread and 12.6 → 10.9 ms at 2; square:3 12.2 → 9.8 ms
+/// and 7.1 → 6.0 ms, against the check before the band.
+///
+/// An output row `y` reads source rows from `y0 − up` (the band's first
+/// row `y0` minus the plan's reach above) up to `y + down` (its reach
+/// below), and no more: every row producer reads a row no earlier than the
+/// output row whose window first holds it.
+struct NanWatch {
+    /// The first source row not checked yet.
+    next: usize,
+    down: usize,
+}
+
+impl NanWatch {
+    /// A watch for the band starting at output row `y0` of a plan reaching
+    /// `up` rows above and `down` below.
+    fn new(y0: usize, up: usize, down: usize) -> Self {
+        NanWatch {
+            next: y0.saturating_sub(up),
+            down,
+        }
+    }
+
+    /// Checks the source rows that output row `y` read and no earlier row
+    /// of the band did; `false` when one of them holds NaN (never for
+    /// integers).
+    fn clean_through<S: RowOps, T: MorphPixel>(&mut self, ops: S, src: ImageView<'_, T>, y: usize) -> bool {
+        if !T::HAS_NAN {
+            return true;
+        }
+        let end = (y + self.down + 1).min(src.height());
+        while self.next < end {
+            if ops.any_nan(src.row(self.next)) {
+                return false;
+            }
+            self.next += 1;
+        }
+        true
     }
 }
 
 // ---------------------------------------------------------------------------
 // Public kernels
 // ---------------------------------------------------------------------------
-
-/// Whether any of the source rows `rows` holds a NaN (never for integers).
-fn any_nan<S: RowOps, T: MorphPixel>(ops: S, src: ImageView<'_, T>, rows: std::ops::Range<usize>) -> bool {
-    T::HAS_NAN && rows.into_iter().any(|y| ops.any_nan(src.row(y)))
-}
 
 fn check_same_size<A: Pixel, B: Pixel>(src: &ImageView<'_, A>, dst: &ImageMut<'_, B>) {
     assert_eq!(
@@ -1099,13 +1173,13 @@ fn window<T: MorphPixel, O: Extremum, D: Driver>(
             || (None, None, RowSink::new(stream, w)),
             |(with_nan, plain, sink)| {
                 on_isa!(tuning.isa, ops => {
-                    let rows = y0.saturating_sub(up)..(y0 + band.height() + down).min(h);
-                    if tuning.plain && !any_nan(ops, src, rows) {
+                    let done = tuning.plain && {
                         let rows = plain.get_or_insert_with(|| Rows::<T, NoNan<O>>::new(src, &plan));
-                        rows.band(ops, y0, band, sink, false)
-                    } else {
+                        rows.band(ops, y0, band, sink, Some(NanWatch::new(y0, up, down)), false)
+                    };
+                    if !done {
                         let rows = with_nan.get_or_insert_with(|| Rows::<T, O>::new(src, &plan));
-                        rows.band(ops, y0, band, sink, T::HAS_NAN)
+                        rows.band(ops, y0, band, sink, None, T::HAS_NAN);
                     }
                 })
             },
@@ -1287,7 +1361,8 @@ type BothPair<'a, T> = (
     Option<Both<'a, T, NoNan<Min>, NoNan<Max>>>,
 );
 
-/// Writes the gradient or Laplacian rows of one band.
+/// Writes the gradient or Laplacian rows of one band; `watch` and the
+/// result as for [`Rows::band`].
 #[allow(clippy::too_many_arguments)]
 fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     ops: S,
@@ -1297,17 +1372,27 @@ fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     y0: usize,
     band: &mut ImageMut<'_, f32>,
     sink: &mut RowSink<f32>,
+    mut watch: Option<NanWatch>,
     has_nan: bool,
-) {
+) -> bool {
     both.restart(y0);
-    sink.rows(band, |i, out| {
+    let mut clean = true;
+    for i in 0..band.height() {
         let y = y0 + i;
         let (e, d) = both.row(ops, y, has_nan);
-        match kind {
+        sink.put(band, i, |out| match kind {
             Derived::Gradient => ops.gradient(d, e, out),
             Derived::Laplacian => ops.laplacian(src.row(y), d, e, out),
+        });
+        if let Some(watch) = &mut watch {
+            if !watch.clean_through(ops, src, y) {
+                clean = false;
+                break;
+            }
         }
-    })
+    }
+    sink.finish();
+    clean
 }
 
 /// The gradient or Laplacian of `src`, erosion and dilation computed in one
@@ -1334,13 +1419,14 @@ fn derive<T: MorphPixel, D: Driver>(
             || ((None, None) as BothPair<'_, T>, RowSink::new(stream, w)),
             |((with_nan, plain), sink)| {
                 on_isa!(tuning.isa, ops => {
-                    let rows = y0.saturating_sub(up)..(y0 + band.height() + down).min(h);
-                    if tuning.plain && !any_nan(ops, src, rows) {
+                    let done = tuning.plain && {
                         let both = plain.get_or_insert_with(|| Both::new(src, &plans));
-                        derive_band(ops, both, src, kind, y0, band, sink, false)
-                    } else {
+                        let watch = Some(NanWatch::new(y0, up, down));
+                        derive_band(ops, both, src, kind, y0, band, sink, watch, false)
+                    };
+                    if !done {
                         let both = with_nan.get_or_insert_with(|| Both::new(src, &plans));
-                        derive_band(ops, both, src, kind, y0, band, sink, T::HAS_NAN)
+                        derive_band(ops, both, src, kind, y0, band, sink, None, T::HAS_NAN);
                     }
                 })
             },
@@ -1393,18 +1479,26 @@ fn gradient_laplacian_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     lap: &mut ImageMut<'_, f32>,
     rho_sink: &mut RowSink<f32>,
     lap_sink: &mut RowSink<f32>,
+    mut watch: Option<NanWatch>,
     has_nan: bool,
-) {
+) -> bool {
     both.restart(y0);
+    let mut clean = true;
     for i in 0..rho.height() {
         let y = y0 + i;
         let (e, d) = both.row(ops, y, has_nan);
         rho_sink.put(rho, i, |out| ops.gradient(d, e, out));
         lap_sink.put(lap, i, |out| ops.laplacian(src.row(y), d, e, out));
+        if let Some(watch) = &mut watch {
+            if !watch.clean_through(ops, src, y) {
+                clean = false;
+                break;
+            }
+        }
     }
-    if rho_sink.stream || lap_sink.stream {
-        stream_fence();
-    }
+    rho_sink.finish();
+    lap_sink.finish();
+    clean
 }
 
 fn gradient_laplacian_tuned<T: MorphPixel, D: Driver>(
@@ -1437,14 +1531,15 @@ fn gradient_laplacian_tuned<T: MorphPixel, D: Driver>(
             },
             |((with_nan, plain), rho_sink, lap_sink)| {
                 on_isa!(tuning.isa, ops => {
-                    let rows = y0.saturating_sub(up)..(y0 + rho.height() + down).min(h);
-                    if tuning.plain && !any_nan(ops, src, rows) {
+                    let done = tuning.plain && {
                         let both = plain.get_or_insert_with(|| Both::new(src, &plans));
-                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, false)
-                    } else {
+                        let watch = Some(NanWatch::new(y0, up, down));
+                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, watch, false)
+                    };
+                    if !done {
                         let both = with_nan.get_or_insert_with(|| Both::new(src, &plans));
                         let has_nan = T::HAS_NAN;
-                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, has_nan)
+                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, None, has_nan);
                     }
                 })
             },

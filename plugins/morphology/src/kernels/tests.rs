@@ -409,6 +409,53 @@ fn f32_nan_does_not_panic() {
 }
 
 #[test]
+fn the_nan_watch_checks_exactly_the_rows_a_band_reads() {
+    // Band of output rows 8..16 of a 40-row image, reach 2 above and 3
+    // below: rows 6..=18 are read, and only a NaN there may stop the band.
+    let (w, h) = (5, 40);
+    for nan_row in 0..h {
+        let mut img = Image::from_fn(w, h, |x, y| (x + y) as f32);
+        img.pixels_mut()[nan_row * w + 2] = f32::NAN;
+        let mut watch = NanWatch::new(8, 2, 3);
+        let clean = (8..16).all(|y| watch.clean_through(Base, img.view(), y));
+        assert_eq!(clean, !(6..=18).contains(&nan_row), "NaN in row {nan_row}");
+    }
+    // At the image's edges the reach is clipped.
+    let mut img = Image::from_fn(w, 10, |x, y| (x + y) as f32);
+    img.pixels_mut()[9 * w] = f32::NAN;
+    let mut watch = NanWatch::new(0, 4, 30);
+    assert!(!watch.clean_through(Base, img.view(), 0));
+    let u8_img = Image::from_fn(w, 10, |x, y| (x + y) as u8);
+    assert!(NanWatch::new(0, 4, 30).clean_through(Base, u8_img.view(), 9));
+}
+
+#[test]
+fn a_nan_on_the_edge_of_a_bands_reach_sends_the_band_to_the_nan_path() {
+    // Bands of 8 rows; a 5-row-tall window reads 2 rows above and below
+    // each band. A NaN in the first or the last row one band reads (and,
+    // for the last, the first rows of the next band) must be seen: the
+    // band is checked row by row as it goes and computed again with the
+    // NaN-skipping combines.
+    let (w, h) = (9, 40);
+    for nan_row in [6, 17, 18, 39] {
+        let mut img = Image::from_fn(w, h, |x, y| ((x * 7 + y * 13) % 29) as f32);
+        img.pixels_mut()[nan_row * w + 4] = f32::NAN;
+        for text in ["rect:3x5", "rect:1x5", "disk:2", "square:3"] {
+            let s = se(text);
+            for t in tunings(Some(8)) {
+                for erosion in [true, false] {
+                    let out = run_tuned(&img, &s, erosion, t);
+                    assert!(
+                        same_bits(&out, &reference(&img, &s, erosion)),
+                        "NaN in row {nan_row}, {text}, {t:?}, erosion {erosion}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn nan_in_the_middle_of_a_tall_image_matches_the_reference() {
     // A NaN read by two neighbouring bands (default band heights), and
     // the bands around them NaN-free: every row must come out as the
