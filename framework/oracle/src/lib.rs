@@ -12,6 +12,7 @@
 //! of the suite still runs. A dev-dependency of the plugin crates: plugin
 //! authors' own crates never need it.
 
+use mmpipe_host::schema_json::json_to_value;
 use mmpipe_plugin_api::{Image, OwnedImage, Value};
 use serde_json::Value as Json;
 use std::path::{Path, PathBuf};
@@ -45,11 +46,10 @@ impl Fixtures {
             );
             return None;
         };
-        let doc: Json = serde_json::from_str(&text).expect("cases.json is valid JSON");
-        let cases = doc["cases"]
-            .as_array()
-            .expect("cases.json has a `cases` list")
-            .clone();
+        let mut doc: Json = serde_json::from_str(&text).expect("cases.json is valid JSON");
+        let Json::Array(cases) = doc["cases"].take() else {
+            panic!("cases.json has a `cases` list");
+        };
         Some(Fixtures {
             dir: dir.to_path_buf(),
             cases,
@@ -203,35 +203,20 @@ pub fn load_expected(path: &Path) -> Result<Grid, String> {
     }
 }
 
-/// A JSON value as an operator parameter value (`null` as the empty
-/// string, which no fixture uses).
-pub fn json_to_value(v: &Json) -> Value {
-    match v {
-        Json::Bool(b) => Value::Bool(*b),
-        Json::Number(n) => n
-            .as_i64()
-            .map(Value::Int)
-            .unwrap_or_else(|| Value::Float(n.as_f64().unwrap_or(f64::NAN))),
-        Json::String(s) => Value::Str(s.clone()),
-        Json::Array(items) => Value::List(items.iter().map(json_to_value).collect()),
-        Json::Object(entries) => Value::Table(
-            entries
-                .iter()
-                .map(|(k, v)| (k.clone(), json_to_value(v)))
-                .collect(),
-        ),
-        Json::Null => Value::Str(String::new()),
-    }
-}
-
-/// A case's `params`, as operator parameters.
+/// A case's `params`, as operator parameters (converted as the host
+/// converts JSON values).
 pub fn params(case: &Json) -> Result<Vec<(String, Value)>, String> {
-    Ok(case["params"]
+    case["params"]
         .as_object()
         .ok_or("no params")?
         .iter()
-        .map(|(k, v)| (k.clone(), json_to_value(v)))
-        .collect())
+        .map(|(k, v)| {
+            Ok((
+                k.clone(),
+                json_to_value(v).map_err(|e| format!("parameter `{k}`: {e}"))?,
+            ))
+        })
+        .collect()
 }
 
 /// Compares an output image with the expected one by the case's rule

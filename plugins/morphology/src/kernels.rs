@@ -417,9 +417,7 @@ impl<T: MorphPixel> RowSink<T> {
         for i in 0..band.height() {
             self.put(band, i, |row| fill(i, row));
         }
-        if self.stream {
-            stream_fence();
-        }
+        self.finish();
     }
 }
 
@@ -1048,11 +1046,11 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
     }
 
     /// Writes the rows of the band starting at `y0` and returns `true`.
-    /// With `watch`, every source row the band reads is checked for NaN
-    /// after the output row that read it, and at the first NaN the band
-    /// stops and returns `false`: its rows must be written again with the
-    /// NaN-skipping combines. With `has_nan`, windows that held only NaN get
-    /// the identity.
+    /// With `watch` (plain combines), every source row the band reads is
+    /// checked for NaN after the output row that read it, and at the first
+    /// NaN the band stops and returns `false`: its rows must be written
+    /// again with the NaN-skipping combines. Without it (NaN-skipping
+    /// combines), windows that held only NaN get the identity.
     fn band<S: RowOps>(
         &mut self,
         ops: S,
@@ -1060,10 +1058,9 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
         band: &mut ImageMut<'_, T>,
         sink: &mut RowSink<T>,
         mut watch: Option<NanWatch>,
-        has_nan: bool,
     ) -> bool {
         self.restart(y0);
-        let src = self.src;
+        let (src, has_nan) = (self.src, watch.is_none() && T::HAS_NAN);
         let mut clean = true;
         for i in 0..band.height() {
             sink.put(band, i, |out| {
@@ -1072,11 +1069,9 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
                     ops.nan_to_identity::<T, O>(out);
                 }
             });
-            if let Some(watch) = &mut watch {
-                if !watch.clean_through(ops, src, y0 + i) {
-                    clean = false;
-                    break;
-                }
+            if !NanWatch::clean_through(&mut watch, ops, src, y0 + i) {
+                clean = false;
+                break;
             }
         }
         sink.finish();
@@ -1120,17 +1115,22 @@ impl NanWatch {
 
     /// Checks the source rows that output row `y` read and no earlier row
     /// of the band did; `false` when one of them holds NaN (never for
-    /// integers).
-    fn clean_through<S: RowOps, T: MorphPixel>(&mut self, ops: S, src: ImageView<'_, T>, y: usize) -> bool {
-        if !T::HAS_NAN {
+    /// integers, nor without a watch).
+    fn clean_through<S: RowOps, T: MorphPixel>(
+        watch: &mut Option<NanWatch>,
+        ops: S,
+        src: ImageView<'_, T>,
+        y: usize,
+    ) -> bool {
+        let Some(watch) = watch.as_mut().filter(|_| T::HAS_NAN) else {
             return true;
-        }
-        let end = (y + self.down + 1).min(src.height());
-        while self.next < end {
-            if ops.any_nan(src.row(self.next)) {
+        };
+        let end = (y + watch.down + 1).min(src.height());
+        while watch.next < end {
+            if ops.any_nan(src.row(watch.next)) {
                 return false;
             }
-            self.next += 1;
+            watch.next += 1;
         }
         true
     }
@@ -1175,11 +1175,11 @@ fn window<T: MorphPixel, O: Extremum, D: Driver>(
                 on_isa!(tuning.isa, ops => {
                     let done = tuning.plain && {
                         let rows = plain.get_or_insert_with(|| Rows::<T, NoNan<O>>::new(src, &plan));
-                        rows.band(ops, y0, band, sink, Some(NanWatch::new(y0, up, down)), false)
+                        rows.band(ops, y0, band, sink, Some(NanWatch::new(y0, up, down)))
                     };
                     if !done {
                         let rows = with_nan.get_or_insert_with(|| Rows::<T, O>::new(src, &plan));
-                        rows.band(ops, y0, band, sink, None, T::HAS_NAN);
+                        rows.band(ops, y0, band, sink, None);
                     }
                 })
             },
@@ -1373,9 +1373,9 @@ fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     band: &mut ImageMut<'_, f32>,
     sink: &mut RowSink<f32>,
     mut watch: Option<NanWatch>,
-    has_nan: bool,
 ) -> bool {
     both.restart(y0);
+    let has_nan = watch.is_none() && T::HAS_NAN;
     let mut clean = true;
     for i in 0..band.height() {
         let y = y0 + i;
@@ -1384,11 +1384,9 @@ fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
             Derived::Gradient => ops.gradient(d, e, out),
             Derived::Laplacian => ops.laplacian(src.row(y), d, e, out),
         });
-        if let Some(watch) = &mut watch {
-            if !watch.clean_through(ops, src, y) {
-                clean = false;
-                break;
-            }
+        if !NanWatch::clean_through(&mut watch, ops, src, y) {
+            clean = false;
+            break;
         }
     }
     sink.finish();
@@ -1422,11 +1420,11 @@ fn derive<T: MorphPixel, D: Driver>(
                     let done = tuning.plain && {
                         let both = plain.get_or_insert_with(|| Both::new(src, &plans));
                         let watch = Some(NanWatch::new(y0, up, down));
-                        derive_band(ops, both, src, kind, y0, band, sink, watch, false)
+                        derive_band(ops, both, src, kind, y0, band, sink, watch)
                     };
                     if !done {
                         let both = with_nan.get_or_insert_with(|| Both::new(src, &plans));
-                        derive_band(ops, both, src, kind, y0, band, sink, None, T::HAS_NAN);
+                        derive_band(ops, both, src, kind, y0, band, sink, None);
                     }
                 })
             },
@@ -1480,20 +1478,18 @@ fn gradient_laplacian_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     rho_sink: &mut RowSink<f32>,
     lap_sink: &mut RowSink<f32>,
     mut watch: Option<NanWatch>,
-    has_nan: bool,
 ) -> bool {
     both.restart(y0);
+    let has_nan = watch.is_none() && T::HAS_NAN;
     let mut clean = true;
     for i in 0..rho.height() {
         let y = y0 + i;
         let (e, d) = both.row(ops, y, has_nan);
         rho_sink.put(rho, i, |out| ops.gradient(d, e, out));
         lap_sink.put(lap, i, |out| ops.laplacian(src.row(y), d, e, out));
-        if let Some(watch) = &mut watch {
-            if !watch.clean_through(ops, src, y) {
-                clean = false;
-                break;
-            }
+        if !NanWatch::clean_through(&mut watch, ops, src, y) {
+            clean = false;
+            break;
         }
     }
     rho_sink.finish();
@@ -1534,12 +1530,11 @@ fn gradient_laplacian_tuned<T: MorphPixel, D: Driver>(
                     let done = tuning.plain && {
                         let both = plain.get_or_insert_with(|| Both::new(src, &plans));
                         let watch = Some(NanWatch::new(y0, up, down));
-                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, watch, false)
+                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, watch)
                     };
                     if !done {
                         let both = with_nan.get_or_insert_with(|| Both::new(src, &plans));
-                        let has_nan = T::HAS_NAN;
-                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, None, has_nan);
+                        gradient_laplacian_band(ops, both, src, y0, rho, lap, rho_sink, lap_sink, None);
                     }
                 })
             },

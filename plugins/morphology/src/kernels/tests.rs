@@ -361,13 +361,7 @@ fn named_shapes_match_the_reference() {
         "disk:6",
     ] {
         let s = se(text);
-        for erosion in [true, false] {
-            assert_eq!(
-                run_kernel(&img, &s, erosion),
-                reference(&img, &s, erosion),
-                "{text} {erosion}"
-            );
-        }
+        assert_erosion_and_dilation_match_the_reference(&img, &s, text);
     }
 }
 
@@ -416,17 +410,26 @@ fn the_nan_watch_checks_exactly_the_rows_a_band_reads() {
     for nan_row in 0..h {
         let mut img = Image::from_fn(w, h, |x, y| (x + y) as f32);
         img.pixels_mut()[nan_row * w + 2] = f32::NAN;
-        let mut watch = NanWatch::new(8, 2, 3);
-        let clean = (8..16).all(|y| watch.clean_through(Base, img.view(), y));
+        let mut watch = Some(NanWatch::new(8, 2, 3));
+        let clean = (8..16).all(|y| NanWatch::clean_through(&mut watch, Base, img.view(), y));
         assert_eq!(clean, !(6..=18).contains(&nan_row), "NaN in row {nan_row}");
     }
     // At the image's edges the reach is clipped.
     let mut img = Image::from_fn(w, 10, |x, y| (x + y) as f32);
     img.pixels_mut()[9 * w] = f32::NAN;
-    let mut watch = NanWatch::new(0, 4, 30);
-    assert!(!watch.clean_through(Base, img.view(), 0));
+    assert!(!NanWatch::clean_through(
+        &mut Some(NanWatch::new(0, 4, 30)),
+        Base,
+        img.view(),
+        0
+    ));
     let u8_img = Image::from_fn(w, 10, |x, y| (x + y) as u8);
-    assert!(NanWatch::new(0, 4, 30).clean_through(Base, u8_img.view(), 9));
+    assert!(NanWatch::clean_through(
+        &mut Some(NanWatch::new(0, 4, 30)),
+        Base,
+        u8_img.view(),
+        9
+    ));
 }
 
 #[test]
@@ -467,13 +470,7 @@ fn nan_in_the_middle_of_a_tall_image_matches_the_reference() {
     img.pixels_mut()[171 * w + 6] = f32::NAN;
     for text in ["square:3", "square:15", "rect:5x31", "disk:3"] {
         let s = se(text);
-        for erosion in [true, false] {
-            assert_eq!(
-                run_kernel(&img, &s, erosion),
-                reference(&img, &s, erosion),
-                "{text} {erosion}"
-            );
-        }
+        assert_erosion_and_dilation_match_the_reference(&img, &s, text);
         let g = run_f32(|d| gradient(&Sequential, img.view(), &s, d).unwrap(), w, h);
         assert_eq!(
             bits(g.pixels()),
@@ -625,6 +622,22 @@ fn arb_f32_image() -> impl Strategy<Value = Image<f32>> {
     arb_size().prop_flat_map(|(w, h)| {
         proptest::collection::vec(-1e6f32..1e6, w * h).prop_map(move |d| Image::from_vec(w, h, d))
     })
+}
+
+/// Erosion and dilation of `img` by `s` (named `text` in messages) equal
+/// the reference.
+fn assert_erosion_and_dilation_match_the_reference<T: MorphPixel>(
+    img: &Image<T>,
+    s: &StructuringElement,
+    text: &str,
+) {
+    for erosion in [true, false] {
+        assert_eq!(
+            run_kernel(img, s, erosion),
+            reference(img, s, erosion),
+            "{text} {erosion}"
+        );
+    }
 }
 
 /// f32 images with NaN in some rows only (so that some bands hold NaN and
