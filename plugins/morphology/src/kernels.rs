@@ -54,6 +54,12 @@
 //!     A scalar van Herk row pass (3 combines per pixel, but a serial
 //!     dependency chain along the row) measured about 10× slower than these
 //!     vectorized passes on 4096-pixel rows for k = 15, 31 and 63.
+//!   - Horizontal, `u8`, widths 5 to 63 with AVX2: the same windows of 4
+//!     and 16 pixels built in registers from one load per 16 bytes, the
+//!     shifted copies coming from `vpalignr` (`kernels/byte_windows.rs`);
+//!     the slice passes load each byte 4 times per pass, half the loads
+//!     straddling a cache line, and are bound by loads. 4096² erode
+//!     square:31 about 4.1 → 3.0 ms, square:15 3.3 → 2.9 ms (1 thread).
 //! * Every other SE (crosses, disks, matrices) is a list of horizontal runs
 //!   per SE row. Each source row gets a doubling table (the extremum of every
 //!   window of 1, 2, 4, ... pixels, built once per source row and cached in
@@ -76,7 +82,8 @@
 //! loops were instead inlined into one large AVX2 band function, it
 //! reloaded pointers from the stack inside them). The only `unsafe` code:
 //! calling the AVX2 builds (allowed only through a value that CPU detection
-//! returns), the streaming store loop, and `sfence`.
+//! returns), the streaming store loop, `sfence`, and the loads and stores
+//! of the byte-row register kernels.
 //!
 //! Min and max are exact, so results never depend on how rows are spread
 //! over threads or on the instruction set. For `f32`, NaN pixels are ignored
@@ -97,11 +104,13 @@ use mmpipe_plugin_api::{
 use std::marker::PhantomData;
 use std::sync::Mutex;
 
+#[cfg(target_arch = "x86_64")]
+mod byte_windows;
 mod simd;
 
 #[cfg(target_arch = "x86_64")]
 use simd::Avx2;
-use simd::{stream_fence, stream_row, Base, RowOps};
+use simd::{stream_fence, stream_row, Base, RowOps, BYTE_WINDOW_SLACK};
 
 /// A pixel type the kernels work on: a totally ordered lattice with a
 /// bottom and a top element.
@@ -129,10 +138,19 @@ pub trait MorphPixel: Pixel {
     fn min_plain(self, other: Self) -> Self;
     /// The larger of two values that are not NaN.
     fn max_plain(self, other: Self) -> Self;
+    /// The row as bytes if the pixels are bytes (`u8`), for the kernels
+    /// written for bytes only.
+    fn bytes(_row: &[Self]) -> Option<&[u8]> {
+        None
+    }
+    /// The row as mutable bytes if the pixels are bytes (`u8`).
+    fn bytes_mut(_row: &mut [Self]) -> Option<&mut [u8]> {
+        None
+    }
 }
 
 macro_rules! int_pixel {
-    ($t:ty) => {
+    ($t:ty $(, $extra:item)*) => {
         impl MorphPixel for $t {
             const BOTTOM: Self = <$t>::MIN;
             const TOP: Self = <$t>::MAX;
@@ -165,10 +183,19 @@ macro_rules! int_pixel {
             fn max_plain(self, other: Self) -> Self {
                 self.max(other)
             }
+            $($extra)*
         }
     };
 }
-int_pixel!(u8);
+int_pixel!(
+    u8,
+    fn bytes(row: &[u8]) -> Option<&[u8]> {
+        Some(row)
+    },
+    fn bytes_mut(row: &mut [u8]) -> Option<&mut [u8]> {
+        Some(row)
+    }
+);
 int_pixel!(u16);
 
 impl MorphPixel for f32 {
@@ -215,6 +242,9 @@ impl MorphPixel for f32 {
 
 /// The lattice operation of a kernel: min (erosion) or max (dilation).
 pub trait Extremum: Copy + Send + Sync + 'static {
+    /// Whether this is the minimum (the byte kernels pick their
+    /// instruction by it).
+    const IS_MIN: bool;
     /// The neutral element (values outside the image).
     fn identity<T: MorphPixel>() -> T;
     /// Combines two values.
@@ -230,6 +260,7 @@ pub trait Extremum: Copy + Send + Sync + 'static {
 pub struct NoNan<O>(PhantomData<O>);
 
 impl<O: Extremum> Extremum for NoNan<O> {
+    const IS_MIN: bool = O::IS_MIN;
     #[inline(always)]
     fn identity<T: MorphPixel>() -> T {
         O::identity()
@@ -253,6 +284,7 @@ pub struct Min;
 pub struct Max;
 
 impl Extremum for Min {
+    const IS_MIN: bool = true;
     #[inline(always)]
     fn identity<T: MorphPixel>() -> T {
         T::TOP
@@ -268,6 +300,7 @@ impl Extremum for Min {
 }
 
 impl Extremum for Max {
+    const IS_MIN: bool = false;
     #[inline(always)]
     fn identity<T: MorphPixel>() -> T {
         T::BOTTOM
@@ -807,7 +840,9 @@ impl<T: MorphPixel> Horizontal<T> {
         Horizontal {
             rx,
             w,
-            padded: vec![O::identity(); len],
+            // Slack past the end for the byte kernels' read-ahead
+            // ([`RowOps::byte_window`]); its values never reach an output.
+            padded: vec![O::identity(); len + BYTE_WINDOW_SLACK],
             a: vec![O::identity(); scratch],
             b: vec![O::identity(); scratch],
         }
@@ -821,6 +856,13 @@ impl<T: MorphPixel> Horizontal<T> {
     /// `dst[x] = O over middle[x − rx ..= x + rx]`.
     fn apply<S: RowOps, O: Extremum>(&mut self, ops: S, dst: &mut [T]) {
         let (w, rx) = (self.w, self.rx);
+        if rx >= 2 {
+            if let (Some(p), Some(d)) = (T::bytes(&self.padded), T::bytes_mut(dst)) {
+                if ops.byte_window::<O>(p, 2 * rx + 1, d) {
+                    return;
+                }
+            }
+        }
         let p = &self.padded;
         match rx {
             1 => return ops.combine3::<T, O>(dst, &p[..w], &p[1..w + 1], &p[2..w + 2]),

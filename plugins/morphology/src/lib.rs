@@ -30,8 +30,10 @@
 //! `reflect` mode bit for bit.
 #![deny(unsafe_code)]
 
-// The only `unsafe` (in `kernels::simd`): calling the AVX2 builds of the row
-// loops after detecting AVX2, and non-temporal stores of large outputs.
+// The only `unsafe` (in `kernels::simd` and `kernels::byte_windows`):
+// calling the AVX2 builds of the row loops after detecting AVX2,
+// non-temporal stores of large outputs, and the loads and stores of the
+// byte-row register kernels.
 #[allow(unsafe_code)]
 pub mod kernels;
 

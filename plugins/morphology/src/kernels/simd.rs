@@ -32,7 +32,7 @@ macro_rules! row_ops {
         }
 
         /// Whole-row loops for one instruction set.
-        pub(crate) trait RowOps: Copy + Send + Sync {
+        pub(crate) trait RowOps: Copy + Send + Sync + ByteWindow {
             $(
                 $(#[$meta])*
                 fn $name<$($gen: $bound),*>(self, $($arg: $ty),*) $(-> $ret)?;
@@ -94,6 +94,39 @@ impl Avx2 {
     /// `Some` if and only if the CPU supports AVX2.
     pub(crate) fn detect() -> Option<Avx2> {
         std::arch::is_x86_feature_detected!("avx2").then_some(Avx2 { _detected: () })
+    }
+}
+
+/// Read-ahead past the row that [`ByteWindow::byte_window`] needs in its
+/// padded input.
+#[cfg(target_arch = "x86_64")]
+pub(crate) const BYTE_WINDOW_SLACK: usize = super::byte_windows::SLACK;
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) const BYTE_WINDOW_SLACK: usize = 0;
+
+/// Register kernels for byte rows, where an instruction set has them
+/// (`kernels/byte_windows.rs`).
+pub(crate) trait ByteWindow: Copy {
+    /// `dst[x] = O over padded[x .. x + k]` for every `x`, or `false`
+    /// (nothing written) where there is no kernel for this row and `k`;
+    /// `padded` holds at least `dst.len() + max(k − 1, BYTE_WINDOW_SLACK)`
+    /// bytes.
+    fn byte_window<O: Extremum>(self, padded: &[u8], k: usize, dst: &mut [u8]) -> bool;
+}
+
+impl ByteWindow for Base {
+    fn byte_window<O: Extremum>(self, _padded: &[u8], _k: usize, _dst: &mut [u8]) -> bool {
+        false
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl ByteWindow for Avx2 {
+    #[inline]
+    fn byte_window<O: Extremum>(self, padded: &[u8], k: usize, dst: &mut [u8]) -> bool {
+        // SAFETY: `self` is an `Avx2` (made only after AVX2 was detected),
+        // and AVX2 is all `window` requires; it checks the lengths itself.
+        unsafe { super::byte_windows::window(O::IS_MIN, padded, k, dst) }
     }
 }
 

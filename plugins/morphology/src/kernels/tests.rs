@@ -300,25 +300,40 @@ fn run_tables_match_direct_windows() {
 
 #[test]
 fn horizontal_windows_match_direct_windows() {
-    for w in [1usize, 2, 3, 7, 16, 33, 200] {
-        let line: Vec<u8> = (0..w).map(|i| ((i * 53 + 7) % 97) as u8).collect();
-        for rx in 1..90usize {
-            for isa in Isa::available() {
-                let mut h = Horizontal::<u8>::new::<Max>(w, rx);
-                h.middle().copy_from_slice(&line);
-                let mut out = vec![0u8; w];
-                on_isa!(isa, ops => h.apply::<_, Max>(ops, &mut out));
-                for (x, &o) in out.iter().enumerate() {
-                    let lo = x.saturating_sub(rx);
-                    let hi = (x + rx).min(w - 1);
-                    assert_eq!(
-                        o,
-                        *line[lo..=hi].iter().max().unwrap(),
-                        "w={w} rx={rx} x={x} {isa:?}"
-                    );
+    fn check<O: Extremum>(pick: fn(&[u8]) -> u8) {
+        // Widths below, at and around the byte kernels' 32-pixel steps (and
+        // with every tail length up to 31 among them), half-widths past
+        // their widest window (31) into the slice passes.
+        for w in [1usize, 2, 3, 7, 16, 31, 32, 33, 47, 63, 64, 65, 95, 200, 257] {
+            let line: Vec<u8> = (0..w)
+                .map(|i| ((i * 53 + 7) % 97) as u8 + (i % 3) as u8 * 79)
+                .collect();
+            for rx in 1..90usize {
+                for isa in Isa::available() {
+                    let mut h = Horizontal::<u8>::new::<O>(w, rx);
+                    h.middle().copy_from_slice(&line);
+                    let mut out = vec![0xA5u8; w];
+                    on_isa!(isa, ops => h.apply::<_, O>(ops, &mut out));
+                    for (x, &o) in out.iter().enumerate() {
+                        let lo = x.saturating_sub(rx);
+                        let hi = (x + rx).min(w - 1);
+                        assert_eq!(o, pick(&line[lo..=hi]), "w={w} rx={rx} x={x} {isa:?}");
+                    }
                 }
             }
         }
+    }
+    check::<Max>(|s| *s.iter().max().unwrap());
+    check::<Min>(|s| *s.iter().min().unwrap());
+}
+
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn the_byte_kernel_table_follows_its_rule() {
+    use super::byte_windows::{params, table_entry, MAX_K};
+    for k in 0..=MAX_K + 2 {
+        let expected = (k % 2 == 1 && (5..=MAX_K).contains(&k)).then(|| params(k));
+        assert_eq!(table_entry(k), expected, "k={k}");
     }
 }
 
