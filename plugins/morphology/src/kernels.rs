@@ -54,12 +54,15 @@
 //!     A scalar van Herk row pass (3 combines per pixel, but a serial
 //!     dependency chain along the row) measured about 10× slower than these
 //!     vectorized passes on 4096-pixel rows for k = 15, 31 and 63.
-//!   - Horizontal, `u8`, widths 5 to 63 with AVX2: the same windows of 4
-//!     and 16 pixels built in registers from one load per 16 bytes, the
-//!     shifted copies coming from `vpalignr` (`kernels/byte_windows.rs`);
+//!   - Horizontal, `u8`, widths 5 to 63 with AVX2: windows of 2, 4, 8 …
+//!     pixels built by doubling in registers from one load per 16 bytes,
+//!     the shifted copies coming from `vpalignr` (`kernels/byte_windows.rs`);
 //!     the slice passes load each byte 4 times per pass, half the loads
-//!     straddling a cache line, and are bound by loads. 4096² erode
-//!     square:31 about 4.1 → 3.0 ms, square:15 3.3 → 2.9 ms (1 thread).
+//!     straddling a cache line, and are bound by loads. While a row is
+//!     written, the lines of the next output row are prefetched, so its
+//!     stores do not wait on memory. 4096² erode at 1 thread, square:31
+//!     4.07 → 2.83 ms, square:15 3.23 → 2.73 ms (medians of 11 interleaved
+//!     runs of both builds).
 //! * Every other SE (crosses, disks, matrices) is a list of horizontal runs
 //!   per SE row. Each source row gets a doubling table (the extremum of every
 //!   window of 1, 2, 4, ... pixels, built once per source row and cached in
@@ -853,12 +856,13 @@ impl<T: MorphPixel> Horizontal<T> {
         &mut self.padded[self.rx..self.rx + self.w]
     }
 
-    /// `dst[x] = O over middle[x − rx ..= x + rx]`.
-    fn apply<S: RowOps, O: Extremum>(&mut self, ops: S, dst: &mut [T]) {
+    /// `dst[x] = O over middle[x − rx ..= x + rx]`. `ahead` (null, or
+    /// where the next output row starts) is a prefetch hint.
+    fn apply<S: RowOps, O: Extremum>(&mut self, ops: S, dst: &mut [T], ahead: *const u8) {
         let (w, rx) = (self.w, self.rx);
         if rx >= 2 {
             if let (Some(p), Some(d)) = (T::bytes(&self.padded), T::bytes_mut(dst)) {
-                if ops.byte_window::<O>(p, 2 * rx + 1, d) {
+                if ops.byte_window::<O>(p, 2 * rx + 1, d, ahead) {
                     return;
                 }
             }
@@ -1074,14 +1078,16 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
         }
     }
 
-    /// Writes output row `y` (called for the band's rows in order).
-    fn row<S: RowOps>(&mut self, ops: S, y: usize, out: &mut [T]) {
+    /// Writes output row `y` (called for the band's rows in order);
+    /// `ahead` (null, or where the next output row starts) is a prefetch
+    /// hint.
+    fn row<S: RowOps>(&mut self, ops: S, y: usize, out: &mut [T], ahead: *const u8) {
         let src = self.src;
         match &mut self.kind {
             RowsKind::Column { vertical } => vertical.row::<S, O>(ops, src, y, out),
             RowsKind::Rect { vertical, horizontal } => {
                 vertical.row::<S, O>(ops, src, y, horizontal.middle());
-                horizontal.apply::<S, O>(ops, out);
+                horizontal.apply::<S, O>(ops, out, ahead);
             }
             RowsKind::Runs { rows, tables } => tables.row::<S, O>(ops, src, rows, y, out),
         }
@@ -1105,8 +1111,14 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
         let (src, has_nan) = (self.src, watch.is_none() && T::HAS_NAN);
         let mut clean = true;
         for i in 0..band.height() {
+            // The next row of the band, to prefetch while this one is
+            // written (not for streamed rows: their stores skip the cache).
+            let ahead = match i + 1 < band.height() && !sink.stream {
+                true => band.row(i + 1).as_ptr() as *const u8,
+                false => std::ptr::null(),
+            };
             sink.put(band, i, |out| {
-                self.row(ops, y0 + i, out);
+                self.row(ops, y0 + i, out, ahead);
                 if has_nan {
                     ops.nan_to_identity::<T, O>(out);
                 }
@@ -1361,8 +1373,8 @@ impl<'a, T: MorphPixel, A: Extremum, B: Extremum> Both<'a, T, A, B> {
     /// Computes row `y` of both; returns (erosion, dilation). With
     /// `has_nan`, windows that held only NaN get the identity.
     fn row<S: RowOps>(&mut self, ops: S, y: usize, has_nan: bool) -> (&[T], &[T]) {
-        self.erosion.row(ops, y, &mut self.e);
-        self.dilation.row(ops, y, &mut self.d);
+        self.erosion.row(ops, y, &mut self.e, std::ptr::null());
+        self.dilation.row(ops, y, &mut self.d, std::ptr::null());
         if has_nan {
             ops.nan_to_identity::<T, A>(&mut self.e);
             ops.nan_to_identity::<T, B>(&mut self.d);

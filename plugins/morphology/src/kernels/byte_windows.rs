@@ -1,32 +1,32 @@
 //! Horizontal window extrema of 8-bit rows in registers (AVX2): the
 //! horizontal pass of `u8` rectangles from 5 to 63 pixels wide.
 //!
-//! The slice passes of [`super::super::Horizontal`] (quadrupling: windows of
-//! 4, then 16 pixels, then 2 to 4 overlapping windows) load every input
+//! The slice passes of the generic horizontal pass (quadrupling: windows
+//! of 4, then 16 pixels, then 2 to 4 overlapping windows) load every input
 //! byte 4 times per pass from unaligned addresses, half of which straddle a
 //! cache line, and store each level; on a 4096-pixel row they are bound by
-//! loads. Here the same levels are built from one load per 16 bytes: the
-//! shifted copies of a vector come from `vpalignr` with the next vector of
-//! the same row, and every level stays in registers. A 256-bit register
-//! holds two independent 16-byte segments, one from each half of the row,
-//! because `vpalignr` shifts within 128-bit lanes: no cross-lane shuffle is
-//! needed. Measured on a 4096-pixel row: k = 31 534 → 230 ns, k = 15
-//! 280 → 193 ns (1 thread).
+//! loads. Here the windows are built by doubling in registers from one load
+//! per 16 bytes: level `j` (windows of `2^j`) is level `j − 1` combined
+//! with itself shifted by `2^(j−1)` bytes, the shifted copy coming from
+//! `vpalignr` with the next vector of the same level (a shift of 16 is the
+//! next vector itself). A 256-bit register holds two independent 16-byte
+//! segments, one from each half of the row, because `vpalignr` shifts
+//! within 128-bit lanes: no cross-lane shuffle is needed. The k-window at
+//! `x` is then the extremum of two windows of `s = 2^⌊log2 k⌋`, at `x` and
+//! `x + k − s`. Measured on a 4096-pixel row, 1 thread: k = 31 534 →
+//! 186 ns, k = 15 280 → 156 ns against the slice passes (windows of 4 and
+//! 16 built the same way but with 3 shifts each: 230 and 193 ns).
 //!
-//! With `s` the span of the top level (4 for k ≤ 16, else 16), the k-window
-//! at `x` is the extremum of the top-level windows at `x, x + s, …,
-//! x + (c − 2)·s` and `x + k − s`, `c = ⌈k / s⌉`: the same cover as the
-//! slice passes use, so results are identical, which the tests check
-//! against a direct window.
+//! The tests check every width and row length against a direct window.
 
 use std::arch::x86_64::{
     __m128i, __m256i, _mm256_alignr_epi8, _mm256_loadu2_m128i, _mm256_max_epu8, _mm256_min_epu8,
-    _mm256_storeu2_m128i,
+    _mm256_storeu2_m128i, _mm_prefetch, _MM_HINT_T0,
 };
 
 /// Bytes past `dst.len()` that [`window`] may read from the padded row
 /// (their values never reach an output).
-pub(crate) const SLACK: usize = 80;
+pub(crate) const SLACK: usize = 128;
 
 /// The widest window handled here.
 #[cfg(test)]
@@ -34,7 +34,9 @@ pub(crate) const MAX_K: usize = 63;
 
 /// `dst[x] = O over padded[x .. x + k]` for every `x < dst.len()`, `O` the
 /// minimum if `is_min`, else the maximum; `false` (nothing written) unless
-/// `k` is odd and in `5..=63` and the row has at least 32 pixels.
+/// `k` is odd and in `5..=63` and the row has at least 32 pixels. Unless
+/// null, `ahead` (the next output row) is prefetched while `dst` is
+/// written; it is never read.
 ///
 /// # Panics
 /// If `padded` is shorter than `dst.len() + max(k − 1, SLACK)`.
@@ -42,7 +44,7 @@ pub(crate) const MAX_K: usize = 63;
 /// # Safety
 /// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
-pub(crate) unsafe fn window(is_min: bool, padded: &[u8], k: usize, dst: &mut [u8]) -> bool {
+pub(crate) unsafe fn window(is_min: bool, padded: &[u8], k: usize, dst: &mut [u8], ahead: *const u8) -> bool {
     let w = dst.len();
     let Some(lanes) = (if is_min {
         kernel::<true>(k)
@@ -56,41 +58,50 @@ pub(crate) unsafe fn window(is_min: bool, padded: &[u8], k: usize, dst: &mut [u8
     }
     assert!(padded.len() >= w + (k - 1).max(SLACK), "padded row too short");
     let n = w / 32;
-    // SAFETY: `lanes(p, d, n)` reads `p[0 .. 32 n + 80]` and writes
+    // SAFETY: `lanes(p, d, n)` reads `p[0 .. 32 n + 112]` and writes
     // `d[0 .. 32 n]` (see `lanes`). First call: `32 n ≤ w`, and `padded`
-    // holds `w + SLACK = w + 80` bytes. Second call (the last `w mod 32`
+    // holds `w + SLACK = w + 128` bytes. Second call (the last `w mod 32`
     // pixels, recomputing up to 31 before them): `p = padded + w − 32`,
-    // `n = 1`, so it reads up to `padded[w + 80]` and writes `dst[w − 32 ..
+    // `n = 1`, so it reads below `padded[w + 112]` and writes `dst[w − 32 ..
     // w]`. AVX2 is the caller's guarantee.
     unsafe {
-        lanes(padded.as_ptr(), dst.as_mut_ptr(), n);
+        lanes(padded.as_ptr(), dst.as_mut_ptr(), n, ahead);
         if w % 32 != 0 {
-            lanes(padded.as_ptr().add(w - 32), dst.as_mut_ptr().add(w - 32), 1);
+            let tail_ahead = if ahead.is_null() {
+                ahead
+            } else {
+                ahead.wrapping_add(w - 32)
+            };
+            lanes(
+                padded.as_ptr().add(w - 32),
+                dst.as_mut_ptr().add(w - 32),
+                1,
+                tail_ahead,
+            );
         }
     }
     true
 }
 
-/// The kernel of one window width, or `None`.
-type Lanes = unsafe fn(*const u8, *mut u8, usize);
+/// The kernel of one window width.
+type Lanes = unsafe fn(*const u8, *mut u8, usize, *const u8);
 
-/// The window widths with a kernel, each with `(LV, C, R)`: `LV` levels
-/// (windows of 4, then of 16 for k > 16), so the top level spans
-/// `s = 4` or 16; `C = ⌈k / s⌉` top-level windows per output; the last at
-/// offset `d = k − s`, taken with a byte shift of `R = d mod 16` (and
-/// `⌊d / 16⌋ = C − 2` whole vectors for two levels). [`params`] is the rule;
-/// a test checks every entry against it. Passes each entry to `$then`.
+/// The window widths with a kernel, each with `(M, Q, R)`: the two
+/// windows per output span `s = 2^M` (the largest power of two ≤ k); the
+/// second starts `d = k − s` bytes after the first, `Q = ⌊d / 16⌋` whole
+/// vectors and a byte shift of `R = d mod 16`. [`params`] is the rule; a
+/// test checks every entry against it. Passes the entries to `$then`.
 macro_rules! kernel_table {
     ($then:ident) => {
         $then! {
-            5 => (1, 2, 1), 7 => (1, 2, 3), 9 => (1, 3, 5), 11 => (1, 3, 7),
-            13 => (1, 4, 9), 15 => (1, 4, 11),
-            17 => (2, 2, 1), 19 => (2, 2, 3), 21 => (2, 2, 5), 23 => (2, 2, 7),
-            25 => (2, 2, 9), 27 => (2, 2, 11), 29 => (2, 2, 13), 31 => (2, 2, 15),
-            33 => (2, 3, 1), 35 => (2, 3, 3), 37 => (2, 3, 5), 39 => (2, 3, 7),
-            41 => (2, 3, 9), 43 => (2, 3, 11), 45 => (2, 3, 13), 47 => (2, 3, 15),
-            49 => (2, 4, 1), 51 => (2, 4, 3), 53 => (2, 4, 5), 55 => (2, 4, 7),
-            57 => (2, 4, 9), 59 => (2, 4, 11), 61 => (2, 4, 13), 63 => (2, 4, 15),
+            5 => (2, 0, 1), 7 => (2, 0, 3), 9 => (3, 0, 1), 11 => (3, 0, 3),
+            13 => (3, 0, 5), 15 => (3, 0, 7),
+            17 => (4, 0, 1), 19 => (4, 0, 3), 21 => (4, 0, 5), 23 => (4, 0, 7),
+            25 => (4, 0, 9), 27 => (4, 0, 11), 29 => (4, 0, 13), 31 => (4, 0, 15),
+            33 => (5, 0, 1), 35 => (5, 0, 3), 37 => (5, 0, 5), 39 => (5, 0, 7),
+            41 => (5, 0, 9), 43 => (5, 0, 11), 45 => (5, 0, 13), 47 => (5, 0, 15),
+            49 => (5, 1, 1), 51 => (5, 1, 3), 53 => (5, 1, 5), 55 => (5, 1, 7),
+            57 => (5, 1, 9), 59 => (5, 1, 11), 61 => (5, 1, 13), 63 => (5, 1, 15),
         }
     };
 }
@@ -98,9 +109,9 @@ macro_rules! kernel_table {
 /// The kernel for window width `k`, or `None`.
 fn kernel<const MIN: bool>(k: usize) -> Option<Lanes> {
     macro_rules! pick {
-        ($($k:literal => ($lv:literal, $c:literal, $r:literal)),* $(,)?) => {
+        ($($k:literal => ($m:literal, $q:literal, $r:literal)),* $(,)?) => {
             match k {
-                $($k => Some(lanes::<MIN, $lv, $c, $r> as Lanes),)*
+                $($k => Some(lanes::<MIN, $m, $q, $r> as Lanes),)*
                 _ => None,
             }
         };
@@ -108,13 +119,13 @@ fn kernel<const MIN: bool>(k: usize) -> Option<Lanes> {
     kernel_table!(pick)
 }
 
-/// `(LV, C, R)` of the table entry for `k`, if any (tests).
+/// `(M, Q, R)` of the table entry for `k`, if any (tests).
 #[cfg(test)]
 pub(crate) fn table_entry(k: usize) -> Option<(usize, usize, usize)> {
     macro_rules! entry {
-        ($($k:literal => ($lv:literal, $c:literal, $r:literal)),* $(,)?) => {
+        ($($k:literal => ($m:literal, $q:literal, $r:literal)),* $(,)?) => {
             match k {
-                $($k => Some(($lv, $c, $r)),)*
+                $($k => Some(($m, $q, $r)),)*
                 _ => None,
             }
         };
@@ -122,11 +133,12 @@ pub(crate) fn table_entry(k: usize) -> Option<(usize, usize, usize)> {
     kernel_table!(entry)
 }
 
-/// `(LV, C, R)` for window width `k` by the rule (tests).
+/// `(M, Q, R)` for window width `k` by the rule (tests).
 #[cfg(test)]
 pub(crate) fn params(k: usize) -> (usize, usize, usize) {
-    let (lv, s) = if k <= 16 { (1, 4) } else { (2, 16) };
-    (lv, k.div_ceil(s), (k - s) % 16)
+    let m = k.ilog2() as usize;
+    let d = k - (1 << m);
+    (m, d / 16, d % 16)
 }
 
 #[inline(always)]
@@ -148,93 +160,69 @@ unsafe fn load2(p: *const u8, half: usize) -> __m256i {
     unsafe { _mm256_loadu2_m128i(p.add(half) as *const __m128i, p as *const __m128i) }
 }
 
-/// Windows of 4 from windows of 1: `v[i], v[i+1], v[i+2], v[i+3]` per
-/// lane, the shifted ones continuing into `next`.
+/// `v` combined with itself shifted by `S` bytes per lane (`S` < 16: the
+/// shifted bytes continue into `next`, the following vector of the same
+/// level; `S = 16`: `next` itself): windows of twice the span.
 #[inline(always)]
-fn span4<const MIN: bool>(v: __m256i, next: __m256i) -> __m256i {
-    // SAFETY: only inlined into `lanes` (AVX2); register-only.
-    let (s1, s2, s3) = unsafe {
-        (
-            _mm256_alignr_epi8::<1>(next, v),
-            _mm256_alignr_epi8::<2>(next, v),
-            _mm256_alignr_epi8::<3>(next, v),
-        )
-    };
-    op::<MIN>(op::<MIN>(v, s1), op::<MIN>(s2, s3))
-}
-
-/// Windows of 16 from windows of 4 (shifts 4, 8, 12).
-#[inline(always)]
-fn span16<const MIN: bool>(v: __m256i, next: __m256i) -> __m256i {
-    // SAFETY: only inlined into `lanes` (AVX2); register-only.
-    let (s4, s8, s12) = unsafe {
-        (
-            _mm256_alignr_epi8::<4>(next, v),
-            _mm256_alignr_epi8::<8>(next, v),
-            _mm256_alignr_epi8::<12>(next, v),
-        )
-    };
-    op::<MIN>(op::<MIN>(v, s4), op::<MIN>(s8, s12))
+fn double<const MIN: bool, const S: i32>(v: __m256i, next: __m256i) -> __m256i {
+    if S == 16 {
+        op::<MIN>(v, next)
+    } else {
+        // SAFETY: only inlined into `lanes` (AVX2); register-only.
+        op::<MIN>(v, unsafe { _mm256_alignr_epi8::<S>(next, v) })
+    }
 }
 
 /// Writes `d[0 .. 32 n]`: the low lanes produce outputs `0 .. 16 n`, the
 /// high lanes `16 n .. 32 n`, 16 per lane per step.
 ///
-/// The top level is kept for four consecutive steps in `t0 ..= t3`; step
-/// `i` reads `q + 2` of them (`q = C − 2` whole vectors from the first
-/// window to the last for two levels, else 0), so `t3` holds step
-/// `i + q + 1` and the step itself is `t[2 − q]`. Each [`Pipeline::push`]
-/// takes the next 16 input bytes per lane and makes one new top-level
-/// vector; only the last input and level-1 vectors stay live besides `t`.
+/// Level `j` lags the input by `j` steps (each doubling needs the next
+/// vector of the level below); the top level `M` is kept for three
+/// consecutive steps, so that output step `i` finds the window at `x` in
+/// `top[1 − Q]` (step `i`) and the one at `x + d` from steps `i + Q` and
+/// `i + Q + 1`.
+///
+/// Unless `ahead` is null, the cache lines of `ahead[0 .. 32 n]` (the next
+/// output row) are prefetched while this row is written, one line per lane
+/// every 4 steps: the stores of a row then find their lines in the cache
+/// instead of waiting on memory for each (4096² erode square:15 about 19%
+/// faster at 1 thread, interleaved A/B; a prefetch of the whole next row at
+/// once, before the row, gained a quarter of that).
 ///
 /// # Safety
-/// AVX2; `p[0 .. 32 n + 16 (q + 2 + LV)]` readable (at most `32 n + 80`:
-/// `q ≤ 2`, `LV ≤ 2`) and `d[0 .. 32 n]` writable.
+/// AVX2; `p[0 .. 32 n + 16 (M + Q + 1)]` readable (at most `32 n + 112`:
+/// `M ≤ 5`, `Q ≤ 1`) and `d[0 .. 32 n]` writable. `ahead` may be anything:
+/// it is only prefetched, never read.
 #[target_feature(enable = "avx2")]
-unsafe fn lanes<const MIN: bool, const LV: usize, const C: usize, const R: i32>(
+unsafe fn lanes<const MIN: bool, const M: usize, const Q: usize, const R: i32>(
     p: *const u8,
     d: *mut u8,
     n: usize,
+    ahead: *const u8,
 ) {
     let half = 16 * n;
-    let q = if LV == 1 { 0 } else { C - 2 };
-    // The input step that `t3` needs at output step 0.
-    let ahead = q + 1 + LV;
+    // The input step that the newest top vector needs at output step 0.
+    let lead = M + Q + 1;
     // Step `j` of the input: 16 bytes per lane.
     let load = |j: usize| {
         // SAFETY: reads `p[16 j ..][..16]` and `p[half + 16 j ..][..16]`;
-        // the callers below pass `j ≤ n − 1 + ahead`, so the highest byte
-        // read is `half + 16 (n + ahead) − 1 < 32 n + 16 (q + 1 + LV)`,
+        // the callers below pass `j ≤ n − 1 + lead`, so the highest byte
+        // read is `half + 16 (n + lead) − 1 < 32 n + 16 (M + Q + 1)`,
         // which the caller of `lanes` keeps readable.
         unsafe { load2(p.add(16 * j), half) }
     };
-    let mut pipe = Pipeline::<MIN, LV>::new(load(0));
-    for j in 1..=ahead {
+    let mut pipe = Pipeline::<MIN, M>::new(load(0));
+    for j in 1..=lead {
         pipe.push(load(j));
     }
     for i in 0..n {
-        let Pipeline { t0, t1, t2, t3, .. } = pipe;
-        let mut out = op::<MIN>(t2, _mm256_alignr_epi8::<R>(t3, t2));
-        if C >= 3 {
-            out = op::<MIN>(
-                out,
-                if LV == 1 {
-                    _mm256_alignr_epi8::<4>(t3, t2)
-                } else {
-                    t1
-                },
-            );
+        if i % 4 == 0 && !ahead.is_null() {
+            prefetch(ahead.wrapping_add(16 * i));
+            prefetch(ahead.wrapping_add(half + 16 * i));
         }
-        if C >= 4 {
-            out = op::<MIN>(
-                out,
-                if LV == 1 {
-                    _mm256_alignr_epi8::<8>(t3, t2)
-                } else {
-                    t0
-                },
-            );
-        }
+        let [_, at_q, after_q] = pipe.top;
+        let first = pipe.top[1 - Q];
+        let out = op::<MIN>(first, _mm256_alignr_epi8::<R>(after_q, at_q));
         // SAFETY: outputs `16 i ..` and `half + 16 i ..`, 16 bytes each,
         // lie in `d[0 .. 32 n]`.
         unsafe {
@@ -245,50 +233,64 @@ unsafe fn lanes<const MIN: bool, const LV: usize, const C: usize, const R: i32>(
             );
         }
         if i + 1 < n {
-            pipe.push(load(i + 1 + ahead));
+            pipe.push(load(i + 1 + lead));
         }
     }
 }
 
-/// The register pipeline of [`lanes`]: the last input vector, the last
-/// level-1 vector (windows of 4) and the last four top-level vectors.
-#[derive(Clone, Copy)]
-struct Pipeline<const MIN: bool, const LV: usize> {
-    input: __m256i,
-    level1: __m256i,
-    t0: __m256i,
-    t1: __m256i,
-    t2: __m256i,
-    t3: __m256i,
+/// Asks for the cache line holding `at`.
+#[inline(always)]
+fn prefetch(at: *const u8) {
+    // SAFETY: a prefetch is a hint that never faults and reads nothing the
+    // program can observe, whatever the address; SSE is part of every
+    // x86-64 CPU.
+    unsafe { _mm_prefetch::<_MM_HINT_T0>(at as *const i8) }
 }
 
-impl<const MIN: bool, const LV: usize> Pipeline<MIN, LV> {
+/// The register pipeline of [`lanes`]: the last vector of each level below
+/// the top (`last[j]`, windows of `2^j`), and the last three top vectors.
+#[derive(Clone, Copy)]
+struct Pipeline<const MIN: bool, const M: usize> {
+    last: [__m256i; 5],
+    top: [__m256i; 3],
+}
+
+impl<const MIN: bool, const M: usize> Pipeline<MIN, M> {
     #[inline(always)]
     fn new(first: __m256i) -> Self {
         Pipeline {
-            input: first,
-            level1: first,
-            t0: first,
-            t1: first,
-            t2: first,
-            t3: first,
+            last: [first; 5],
+            top: [first; 3],
         }
     }
 
-    /// Takes the next input vector: one new level-1 vector, and one new
-    /// top-level vector (level 1 itself, or windows of 16 from the last two
-    /// level-1 vectors). Before the pipeline is full the top vectors hold
-    /// values no output reads.
+    /// Takes the next input vector and makes one new vector per level. Before
+    /// the pipeline is full the upper levels hold values no output reads.
     #[inline(always)]
-    fn push(&mut self, next: __m256i) {
-        let level1 = span4::<MIN>(self.input, next);
-        let top = if LV == 1 {
-            level1
-        } else {
-            span16::<MIN>(self.level1, level1)
-        };
-        self.input = next;
-        self.level1 = level1;
-        (self.t0, self.t1, self.t2, self.t3) = (self.t1, self.t2, self.t3, top);
+    fn push(&mut self, input: __m256i) {
+        let mut v = input;
+        v = self.level::<1, 0>(v);
+        if M >= 2 {
+            v = self.level::<2, 1>(v);
+        }
+        if M >= 3 {
+            v = self.level::<4, 2>(v);
+        }
+        if M >= 4 {
+            v = self.level::<8, 3>(v);
+        }
+        if M >= 5 {
+            v = self.level::<16, 4>(v);
+        }
+        self.top = [self.top[1], self.top[2], v];
+    }
+
+    /// The next vector of level `J + 1` from the next vector `v` of level
+    /// `J` (windows of `S = 2^J`).
+    #[inline(always)]
+    fn level<const S: i32, const J: usize>(&mut self, v: __m256i) -> __m256i {
+        let up = double::<MIN, S>(self.last[J], v);
+        self.last[J] = v;
+        up
     }
 }

@@ -110,12 +110,13 @@ pub(crate) trait ByteWindow: Copy {
     /// `dst[x] = O over padded[x .. x + k]` for every `x`, or `false`
     /// (nothing written) where there is no kernel for this row and `k`;
     /// `padded` holds at least `dst.len() + max(k − 1, BYTE_WINDOW_SLACK)`
-    /// bytes.
-    fn byte_window<O: Extremum>(self, padded: &[u8], k: usize, dst: &mut [u8]) -> bool;
+    /// bytes. `ahead`, unless null, is where the next output row starts:
+    /// it is prefetched while `dst` is written, never read.
+    fn byte_window<O: Extremum>(self, padded: &[u8], k: usize, dst: &mut [u8], ahead: *const u8) -> bool;
 }
 
 impl ByteWindow for Base {
-    fn byte_window<O: Extremum>(self, _padded: &[u8], _k: usize, _dst: &mut [u8]) -> bool {
+    fn byte_window<O: Extremum>(self, _padded: &[u8], _k: usize, _dst: &mut [u8], _ahead: *const u8) -> bool {
         false
     }
 }
@@ -123,10 +124,11 @@ impl ByteWindow for Base {
 #[cfg(target_arch = "x86_64")]
 impl ByteWindow for Avx2 {
     #[inline]
-    fn byte_window<O: Extremum>(self, padded: &[u8], k: usize, dst: &mut [u8]) -> bool {
+    fn byte_window<O: Extremum>(self, padded: &[u8], k: usize, dst: &mut [u8], ahead: *const u8) -> bool {
         // SAFETY: `self` is an `Avx2` (made only after AVX2 was detected),
-        // and AVX2 is all `window` requires; it checks the lengths itself.
-        unsafe { super::byte_windows::window(O::IS_MIN, padded, k, dst) }
+        // and AVX2 is all `window` requires; it checks the lengths itself
+        // and only prefetches `ahead`.
+        unsafe { super::byte_windows::window(O::IS_MIN, padded, k, dst, ahead) }
     }
 }
 

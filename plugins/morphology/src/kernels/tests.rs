@@ -313,7 +313,13 @@ fn horizontal_windows_match_direct_windows() {
                     let mut h = Horizontal::<u8>::new::<O>(w, rx);
                     h.middle().copy_from_slice(&line);
                     let mut out = vec![0xA5u8; w];
-                    on_isa!(isa, ops => h.apply::<_, O>(ops, &mut out));
+                    // A prefetch hint, or none: results are the same.
+                    let ahead = if rx % 2 == 0 {
+                        line.as_ptr()
+                    } else {
+                        std::ptr::null()
+                    };
+                    on_isa!(isa, ops => h.apply::<_, O>(ops, &mut out, ahead));
                     for (x, &o) in out.iter().enumerate() {
                         let lo = x.saturating_sub(rx);
                         let hi = (x + rx).min(w - 1);
