@@ -6,7 +6,11 @@ Run through run-peers.sh, which builds mmpipe and the imageproc peer and
 prepares the Python environment. Every operation is timed on the same
 deterministic 4096 x 4096 images (written once to target/bench-data as
 .npy files), at one thread and at all threads, as the median of R runs after
-one warm-up run:
+one warm-up run. The whole list is timed in N rounds (--rounds): the first
+times every peer, the later ones only mmpipe and the peer its target names,
+so that each target ratio is the median of N ratios of times taken within
+seconds of each other (a shared machine's slow spells then hit both sides
+alike, instead of one side of a ratio taken minutes apart):
 
 - mmpipe: `mmpipe --threads T apply OP --repeat R`, which reports the
   operator's own wall time inside the host (input loading excluded, output
@@ -514,6 +518,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--root", type=Path, required=True, help="repository root")
     ap.add_argument("--repeat", type=int, default=7, help="runs per measurement (median)")
+    ap.add_argument("--rounds", type=int, default=5, help="rounds of mmpipe and target-peer timings (median)")
     ap.add_argument("--imageproc", type=Path, help="the imageproc peer binary")
     ap.add_argument("--imageproc-version", default="", help="imageproc crate version, for the report")
     ap.add_argument("--failed", default="", help="comma-separated peers whose packages failed to install")
@@ -549,59 +554,79 @@ def main() -> int:
             jobs.append({**o.imageproc, "id": o.id, "input": str(images[o.image]), "repeat": args.repeat, "budget_s": BUDGET_S})
     ip = run_imageproc(args.imageproc, jobs, data)
 
-    # results[(op id, threads)] = {"mmpipe": ms, peer: ms, ...}
-    results: dict[tuple[str, int], dict[str, Optional[float]]] = {}
+    # samples[(op id, threads)][name] = one time per round (None: failed or
+    # not timed in that round); results = their medians.
+    samples: dict[tuple[str, int], dict[str, list[Optional[float]]]] = {}
     single: dict[tuple[str, str], Optional[float]] = {}
     missing_ops: set[str] = set()
+    rounds = max(1, args.rounds)
     for threads in thread_counts:
         set_threads(env, threads)
-        for o in selected:
-            if not o.mmpipe:
-                continue
-            row: dict[str, Optional[float]] = {}
-            if all(mm.available(op) for op, _ in o.mmpipe):
-                total = 0.0
-                for op, params in o.mmpipe:
-                    t = mm.time(op, images[o.image], params, threads)
-                    if t is None:
-                        total = None
-                        break
-                    total += t
-                row["mmpipe"] = total
-            else:
-                missing_ops.add(o.id)
-                row["mmpipe"] = None
-            e = dict(base_env)
-            e["img"] = arrays[o.image]
-            for peer in PEERS:
-                if peer == "imageproc":
-                    row[peer] = ip.get(o.id)
+        for r in range(rounds):
+            for o in selected:
+                if not o.mmpipe:
                     continue
-                maker = o.peers.get(peer)
-                fn = maker(e) if maker else None
-                if fn is None:
-                    row[peer] = None
-                    continue
-                if peer in SINGLE_THREADED and (o.id, peer) in single:
-                    row[peer] = single[(o.id, peer)]
-                    continue
-                try:
-                    ms, runs = time_call(fn, args.repeat)
-                except Exception as ex:  # noqa: BLE001 - a peer failing must not stop the run
-                    log(f"{peer} {o.id} failed: {ex}")
-                    ms = None
-                row[peer] = ms
-                if peer in SINGLE_THREADED:
-                    single[(o.id, peer)] = ms
-            results[(o.id, threads)] = row
-            log(f"{o.id} T={threads}: " + ", ".join(f"{k} {fmt_ms(v)}" for k, v in row.items()))
+                row = samples.setdefault((o.id, threads), {})
+                total: Optional[float] = None
+                if all(mm.available(op) for op, _ in o.mmpipe):
+                    total = 0.0
+                    for op, params in o.mmpipe:
+                        t = mm.time(op, images[o.image], params, threads)
+                        if t is None:
+                            total = None
+                            break
+                        total += t
+                else:
+                    missing_ops.add(o.id)
+                row.setdefault("mmpipe", []).append(total)
+                e = dict(base_env)
+                e["img"] = arrays[o.image]
+                for peer in PEERS:
+                    if r > 0 and not (o.target and o.target.kind == "peer" and peer in o.target.peers):
+                        continue
+                    if peer == "imageproc":
+                        row.setdefault(peer, []).append(ip.get(o.id))
+                        continue
+                    maker = o.peers.get(peer)
+                    fn = maker(e) if maker else None
+                    if fn is None:
+                        row.setdefault(peer, []).append(None)
+                        continue
+                    if peer in SINGLE_THREADED and (o.id, peer) in single:
+                        row.setdefault(peer, []).append(single[(o.id, peer)])
+                        continue
+                    try:
+                        ms, runs = time_call(fn, args.repeat)
+                    except Exception as ex:  # noqa: BLE001 - a peer failing must not stop the run
+                        log(f"{peer} {o.id} failed: {ex}")
+                        ms = None
+                    row.setdefault(peer, []).append(ms)
+                    if peer in SINGLE_THREADED:
+                        single[(o.id, peer)] = ms
+                log(
+                    f"{o.id} T={threads} round {r + 1}/{rounds}: "
+                    + ", ".join(f"{k} {fmt_ms(v[-1])}" for k, v in row.items() if len(v) == r + 1)
+                )
+    results = {key: {name: median_of(v) for name, v in row.items()} for key, row in samples.items()}
 
     load = (load_before, os.getloadavg()[0])
-    write_report(args, root, selected, results, thread_counts, env, missing_ops, model, cores, load)
+    write_report(args, root, selected, results, samples, thread_counts, env, missing_ops, model, cores, load)
     return 0
 
 
-def write_report(args, root, selected, results, thread_counts, env, missing_ops, model, cores, load) -> None:
+def median_of(values: list[Optional[float]]) -> Optional[float]:
+    """Median of the values that are not None (None if there are none)."""
+    known = [v for v in values if v is not None]
+    return statistics.median(known) if known else None
+
+
+def round_ratio(num: list[Optional[float]], den: list[Optional[float]]) -> Optional[float]:
+    """Median over rounds of num / den, from the rounds where both exist."""
+    ratios = [a / b for a, b in zip(num, den) if a and b]
+    return statistics.median(ratios) if ratios else None
+
+
+def write_report(args, root, selected, results, samples, thread_counts, env, missing_ops, model, cores, load) -> None:
     out = args.out or root / "docs" / "benchmarks.md"
     missing_peers = env["missing"] | ({"imageproc"} if not (args.imageproc and args.imageproc.exists()) else set())
     lines = [
@@ -620,12 +645,17 @@ def write_report(args, root, selected, results, thread_counts, env, missing_ops,
         f"- Images: {SIZE} × {SIZE}, generated deterministically (`target/bench-data`): a natural-like 8-bit "
         "image (shading, smoothed noise at three scales, bright and dark shapes, sensor noise), the same as "
         "f32, and a binary image with about 10% true pixels (blobs) for the distance transforms.",
-        f"- Each cell is the median of {args.repeat} runs after one warm-up run, in milliseconds "
+        f"- Each measurement is the median of {args.repeat} runs after one warm-up run, in milliseconds "
         f"(peer runs longer than {BUDGET_S:g} s are repeated fewer times). mmpipe times are the operator's "
         "own wall time inside the host (`mmpipe apply --repeat`), input loading excluded and the allocation "
         "of the output included, as it is for the peers.",
-        "- In parentheses: mmpipe / peer (below 1 means mmpipe is faster). The target column says which "
-        "ratio must hold; \"vs target\" is that ratio.",
+        f"- The whole list was measured in {max(1, args.rounds)} rounds: the first timed every peer, the "
+        "later ones only mmpipe and the peer its target names. mmpipe cells and target-peer cells are "
+        "medians over the rounds; other peer cells are from the first round.",
+        "- In parentheses: mmpipe / peer (below 1 means mmpipe is faster); for the target peer, the median "
+        "of the per-round ratios, each of two times taken within seconds of each other. The target column "
+        "says which ratio must hold; \"vs target\" is that ratio (per round, for a target peer or an "
+        "mmpipe-to-mmpipe ratio; against the first round's fastest peer for \"fastest peer\" targets).",
         "- Timings on a shared machine are noisy (other builds may run at the same time; load average "
         f"{load[0]:.1f} when this run started and {load[1]:.1f} when it ended, on {cores} cores): compare "
         "rows of one run, not runs of different days.",
@@ -648,9 +678,9 @@ def write_report(args, root, selected, results, thread_counts, env, missing_ops,
         for threads in thread_counts:
             cells = [o.label, "1" if threads == 1 else f"{threads} (all)"]
             if o.target and o.target.kind == "self":
-                base = results.get((o.target.base, threads), {}).get("mmpipe")
-                num = results.get((o.id.replace("_over_3", ""), threads), {}).get("mmpipe")
-                ratio = num / base if num and base else None
+                base = samples.get((o.target.base, threads), {}).get("mmpipe", [])
+                num = samples.get((o.id.replace("_over_3", ""), threads), {}).get("mmpipe", [])
+                ratio = round_ratio(num, base)
                 cells += [f"{ratio:.2f}" if ratio else "not available"] + [""] * len(PEERS)
                 cells += [o.target.describe(), f"{ratio:.2f}" if ratio else "—", met(ratio, o.target.limit)]
                 lines.append("| " + " | ".join(cells) + " |")
@@ -671,12 +701,17 @@ def write_report(args, root, selected, results, thread_counts, env, missing_ops,
                     cells.append("failed")
                 else:
                     mark = "¹" if peer in SINGLE_THREADED and threads != 1 else ""
-                    ratio = f" ({mine / v:.2f}×)" if mine else ""
+                    r = target_ratio(o, peer, samples.get((o.id, threads), {}))
+                    if r is None and mine:
+                        r = mine / v
+                    ratio = f" ({r:.2f}×)" if r else ""
                     cells.append(f"{fmt_ms(v)}{mark}{ratio}")
             if o.target:
                 refs = [row.get(p) for p in o.target.peers if row.get(p)]
                 ref = min(refs) if refs else None
                 ratio = mine / ref if mine and ref else None
+                if o.target.kind == "peer":
+                    ratio = target_ratio(o, o.target.peers[0], samples.get((o.id, threads), {}))
                 which = ""
                 if o.target.kind == "fastest" and ref:
                     which = " (" + next(p for p in o.target.peers if row.get(p) == ref) + ")"
@@ -719,6 +754,13 @@ def write_report(args, root, selected, results, thread_counts, env, missing_ops,
     ]
     out.write_text("\n".join(lines))
     log(f"wrote {out}")
+
+
+def target_ratio(o, peer: str, row: dict[str, list[Optional[float]]]) -> Optional[float]:
+    """The per-round ratio to `peer` if it is the peer `o`'s target names."""
+    if not (o.target and o.target.kind == "peer" and peer in o.target.peers):
+        return None
+    return round_ratio(row.get("mmpipe", []), row.get(peer, []))
 
 
 def met(ratio: Optional[float], limit: float) -> str:

@@ -3,7 +3,7 @@
 # and the Rust crate imageproc) on the same 4096 x 4096 images, in one run,
 # and writes docs/benchmarks.md. Run it again at any time to refresh the page.
 #
-#   framework/bench/run-peers.sh [--repeat R] [--only REGEX] [--out FILE]
+#   framework/bench/run-peers.sh [--repeat R] [--rounds N] [--only REGEX] [--out FILE]
 #
 # Steps: build mmpipe and its plugins in release mode; create (or reuse) a
 # Python environment in target/bench-venv with the Python peers from PyPI (a
@@ -11,7 +11,7 @@
 # build the imageproc peer (framework/bench/imageproc-peer, a workspace of
 # its own, built into target/bench-imageproc); then peers.py generates the
 # images, times everything at 1 thread and at all threads, and writes the
-# report. A full run takes about 10-15 minutes on 2 cores.
+# report. A full run (5 rounds) takes about 20-25 minutes on 2 cores.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -19,11 +19,13 @@ cd "$ROOT"
 COMMAND="framework/bench/run-peers.sh${*:+ $*}"
 
 REPEAT=7
+ROUNDS=5
 ONLY=""
 OUT=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --repeat) REPEAT="$2"; shift 2 ;;
+    --rounds) ROUNDS="$2"; shift 2 ;;
     --only) ONLY="$2"; shift 2 ;;
     --out) OUT="$2"; shift 2 ;;
     -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
@@ -70,7 +72,7 @@ if ! CARGO_TARGET_DIR="$PEER_TARGET" cargo build --release --manifest-path "$PEE
 fi
 IMAGEPROC_VERSION="$(sed -n '/^name = "imageproc"$/{n;s/^version = "\(.*\)"$/\1/p;}' "$PEER_DIR/Cargo.lock" 2>/dev/null || true)"
 
-ARGS=(--root "$ROOT" --repeat "$REPEAT" --imageproc "$PEER_BIN" --imageproc-version "$IMAGEPROC_VERSION"
+ARGS=(--root "$ROOT" --repeat "$REPEAT" --rounds "$ROUNDS" --imageproc "$PEER_BIN" --imageproc-version "$IMAGEPROC_VERSION"
       --command "$COMMAND")
 [ ${#FAILED[@]} -gt 0 ] && ARGS+=(--failed "$(IFS=,; echo "${FAILED[*]}")")
 [ -n "$ONLY" ] && ARGS+=(--only "$ONLY")

@@ -17,7 +17,9 @@
 //! 186 ns, k = 15 280 → 156 ns against the slice passes (windows of 4 and
 //! 16 built the same way but with 3 shifts each: 230 and 193 ns).
 //!
-//! The tests check every width and row length against a direct window.
+//! The tests check every window width, on rows shorter than, equal to and
+//! longer than the 32-pixel steps (with short and long tails), against a
+//! direct window.
 
 use std::arch::x86_64::{
     __m128i, __m256i, _mm256_alignr_epi8, _mm256_loadu2_m128i, _mm256_max_epu8, _mm256_min_epu8,

@@ -301,9 +301,9 @@ fn run_tables_match_direct_windows() {
 #[test]
 fn horizontal_windows_match_direct_windows() {
     fn check<O: Extremum>(pick: fn(&[u8]) -> u8) {
-        // Widths below, at and around the byte kernels' 32-pixel steps (and
-        // with every tail length up to 31 among them), half-widths past
-        // their widest window (31) into the slice passes.
+        // Widths below, at and around the byte kernels' 32-pixel steps
+        // (tails of 0, 1, 8, 15 and 31 pixels), half-widths past their
+        // widest window (31) into the slice passes.
         for w in [1usize, 2, 3, 7, 16, 31, 32, 33, 47, 63, 64, 65, 95, 200, 257] {
             let line: Vec<u8> = (0..w)
                 .map(|i| ((i * 53 + 7) % 97) as u8 + (i % 3) as u8 * 79)
