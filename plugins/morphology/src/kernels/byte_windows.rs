@@ -5,17 +5,18 @@
 //! of 4, then 16 pixels, then 2 to 4 overlapping windows) load every input
 //! byte 4 times per pass from unaligned addresses, half of which straddle a
 //! cache line, and store each level; on a 4096-pixel row they are bound by
-//! loads. Here the windows are built by doubling in registers from one load
-//! per 16 bytes: level `j` (windows of `2^j`) is level `j − 1` combined
+//! loads. Here the windows are built by doubling in registers from about
+//! one load per 16 bytes and lane: level `j` (windows of `2^j`) is level `j − 1` combined
 //! with itself shifted by `2^(j−1)` bytes, the shifted copy coming from
 //! `vpalignr` with the next vector of the same level (a shift of 16 is the
 //! next vector itself). A 256-bit register holds two independent 16-byte
 //! segments, one from each half of the row, because `vpalignr` shifts
 //! within 128-bit lanes: no cross-lane shuffle is needed. The k-window at
 //! `x` is then the extremum of two windows of `s = 2^⌊log2 k⌋`, at `x` and
-//! `x + k − s`. Measured on a 4096-pixel row, 1 thread: k = 31 534 →
-//! 186 ns, k = 15 280 → 156 ns against the slice passes (windows of 4 and
-//! 16 built the same way but with 3 shifts each: 230 and 193 ns).
+//! `x + k − s`. Measured on a 4096-pixel row, 1 thread, in a standalone
+//! microbenchmark of the loops: k = 31 534 → 186 ns, k = 15 280 → 156 ns
+//! against the slice passes (windows of 4 and 16 built the same way but
+//! with 3 shifts each: 230 and 193 ns).
 //!
 //! The tests check every window width, on rows shorter than, equal to and
 //! longer than the 32-pixel steps (with short and long tails), against a
@@ -30,6 +31,10 @@ use std::arch::x86_64::{
 /// (their values never reach an output).
 pub(crate) const SLACK: usize = 128;
 
+// `lanes` reads up to `16 (M + Q + 1)` bytes past its outputs, and the
+// table's deepest entry has `M = 5`, `Q = 1`.
+const _: () = assert!(SLACK >= 16 * (5 + 1 + 1));
+
 /// The widest window handled here.
 #[cfg(test)]
 pub(crate) const MAX_K: usize = 63;
@@ -41,7 +46,8 @@ pub(crate) const MAX_K: usize = 63;
 /// written; it is never read.
 ///
 /// # Panics
-/// If `padded` is shorter than `dst.len() + max(k − 1, SLACK)`.
+/// If it has a kernel for `k` and the row, and `padded` is shorter than
+/// `dst.len() + max(k − 1, SLACK)`.
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -143,35 +149,41 @@ pub(crate) fn params(k: usize) -> (usize, usize, usize) {
     (m, d / 16, d % 16)
 }
 
-#[inline(always)]
+// The helpers below carry `target_feature(enable = "avx2")`, so the
+// compiler lets only AVX2 code (`lanes`) call them, and inlines them there.
+
+/// The combine: minimum or maximum of 32 bytes.
+#[target_feature(enable = "avx2")]
+#[inline]
 fn op<const MIN: bool>(a: __m256i, b: __m256i) -> __m256i {
-    // SAFETY: only inlined into `lanes`, which has AVX2 enabled.
-    unsafe {
-        if MIN {
-            _mm256_min_epu8(a, b)
-        } else {
-            _mm256_max_epu8(a, b)
-        }
+    if MIN {
+        _mm256_min_epu8(a, b)
+    } else {
+        _mm256_max_epu8(a, b)
     }
 }
 
 /// 16 bytes at `p` in the low lane, 16 bytes at `p + half` in the high.
-#[inline(always)]
+///
+/// # Safety
+/// Both 16-byte ranges must be readable.
+#[target_feature(enable = "avx2")]
+#[inline]
 unsafe fn load2(p: *const u8, half: usize) -> __m256i {
-    // SAFETY: the caller keeps both 16-byte ranges inside the padded row.
+    // SAFETY: the caller keeps both 16-byte ranges readable.
     unsafe { _mm256_loadu2_m128i(p.add(half) as *const __m128i, p as *const __m128i) }
 }
 
 /// `v` combined with itself shifted by `S` bytes per lane (`S` < 16: the
 /// shifted bytes continue into `next`, the following vector of the same
 /// level; `S = 16`: `next` itself): windows of twice the span.
-#[inline(always)]
+#[target_feature(enable = "avx2")]
+#[inline]
 fn double<const MIN: bool, const S: i32>(v: __m256i, next: __m256i) -> __m256i {
     if S == 16 {
         op::<MIN>(v, next)
     } else {
-        // SAFETY: only inlined into `lanes` (AVX2); register-only.
-        op::<MIN>(v, unsafe { _mm256_alignr_epi8::<S>(next, v) })
+        op::<MIN>(v, _mm256_alignr_epi8::<S>(next, v))
     }
 }
 
@@ -187,9 +199,10 @@ fn double<const MIN: bool, const S: i32>(v: __m256i, next: __m256i) -> __m256i {
 /// Unless `ahead` is null, the cache lines of `ahead[0 .. 32 n]` (the next
 /// output row) are prefetched while this row is written, one line per lane
 /// every 4 steps: the stores of a row then find their lines in the cache
-/// instead of waiting on memory for each (4096² erode square:15 about 19%
-/// faster at 1 thread, interleaved A/B; a prefetch of the whole next row at
-/// once, before the row, gained a quarter of that).
+/// instead of waiting on memory for each (4096² erode square:15 at 1
+/// thread, the prefetch switched off and on in one build, 9 interleaved
+/// rounds: 3.48 → 2.89 ms median; a prefetch of the whole next row at once,
+/// before the row, gained about a quarter of that).
 ///
 /// # Safety
 /// AVX2; `p[0 .. 32 n + 16 (M + Q + 1)]` readable (at most `32 n + 112`:
@@ -258,7 +271,8 @@ struct Pipeline<const MIN: bool, const M: usize> {
 }
 
 impl<const MIN: bool, const M: usize> Pipeline<MIN, M> {
-    #[inline(always)]
+    #[target_feature(enable = "avx2")]
+    #[inline]
     fn new(first: __m256i) -> Self {
         Pipeline {
             last: [first; 5],
@@ -268,7 +282,8 @@ impl<const MIN: bool, const M: usize> Pipeline<MIN, M> {
 
     /// Takes the next input vector and makes one new vector per level. Before
     /// the pipeline is full the upper levels hold values no output reads.
-    #[inline(always)]
+    #[target_feature(enable = "avx2")]
+    #[inline]
     fn push(&mut self, input: __m256i) {
         let mut v = input;
         v = self.level::<1, 0>(v);
@@ -289,7 +304,8 @@ impl<const MIN: bool, const M: usize> Pipeline<MIN, M> {
 
     /// The next vector of level `J + 1` from the next vector `v` of level
     /// `J` (windows of `S = 2^J`).
-    #[inline(always)]
+    #[target_feature(enable = "avx2")]
+    #[inline]
     fn level<const S: i32, const J: usize>(&mut self, v: __m256i) -> __m256i {
         let up = double::<MIN, S>(self.last[J], v);
         self.last[J] = v;
