@@ -121,6 +121,23 @@ fn apply_reads_params_as_toml_or_strings_and_writes_the_output() {
 }
 
 #[test]
+fn apply_times_repeats_after_untimed_warmup_runs() {
+    let dir = temp_dir("apply-warmup");
+    let input = dir.join("in.pgm");
+    std::fs::write(&input, b"P5\n2 2\n255\n\x01\x02\x03\x04").unwrap();
+    let (code, _, err) = run(mmpipe()
+        .args(["apply", "erode", "--in"])
+        .arg(format!("image={}", input.display()))
+        .args(["--param", "se=square:3", "--warmup", "2", "--repeat", "3"]));
+    assert_eq!(code, 0, "{err}");
+    // Three timed runs are reported; the two warm-up runs are not counted.
+    assert!(
+        err.contains("timing: erode median") && err.contains("over 3 runs"),
+        "{err}"
+    );
+}
+
+#[test]
 fn apply_reports_a_bad_param_with_a_caret() {
     let dir = temp_dir("apply-bad-param");
     let input = dir.join("in.pgm");

@@ -7,12 +7,12 @@ prepares the Python environment. Every operation is timed on the same
 deterministic 4096 x 4096 images (written once to target/bench-data as
 .npy files), at one thread and at all threads, as the median of R runs after
 one warm-up run. The whole list is timed in N rounds (--rounds): the first
-times every peer, the later ones only mmpipe and the peer its target names,
-so that each target ratio is the median of N ratios of times taken within
+times every peer, the later ones only mmpipe and the target's peer (see
+`round_peer`), so that each target ratio is the median of N ratios of times taken within
 seconds of each other (a shared machine's slow spells then hit both sides
 alike, instead of one side of a ratio taken minutes apart):
 
-- mmpipe: `mmpipe --threads T apply OP --repeat R`, which reports the
+- mmpipe: `mmpipe --threads T apply OP --warmup 1 --repeat R`, which reports the
   operator's own wall time inside the host (input loading excluded, output
   allocation included).
 - OpenCV (cv2.setNumThreads), DIPlib (dip.SetNumberOfThreads), scipy.ndimage
@@ -165,7 +165,7 @@ class Mmpipe:
         cmd = [str(self.binary), "--threads", str(threads), "apply", op, "--in", f"image={image}"]
         for k, v in params.items():
             cmd += ["--param", f"{k}={v}"]
-        cmd += ["--repeat", str(self.repeat)]
+        cmd += ["--warmup", "1", "--repeat", str(self.repeat)]
         r = subprocess.run(cmd, capture_output=True, text=True)
         m = TIMING.search(r.stderr)
         if r.returncode != 0 or not m:
@@ -582,7 +582,7 @@ def main() -> int:
                 e = dict(base_env)
                 e["img"] = arrays[o.image]
                 for peer in PEERS:
-                    if r > 0 and not (o.target and o.target.kind == "peer" and peer in o.target.peers):
+                    if r > 0 and peer != round_peer(o, row):
                         continue
                     if peer == "imageproc":
                         row.setdefault(peer, []).append(ip.get(o.id))
@@ -612,6 +612,22 @@ def main() -> int:
     load = (load_before, os.getloadavg()[0])
     write_report(args, root, selected, results, samples, thread_counts, env, missing_ops, model, cores, load)
     return 0
+
+
+def round_peer(o, row: dict[str, list[Optional[float]]]) -> Optional[str]:
+    """The peer timed again in every round after the first: the one a
+    "peer" target names, or for a "fastest peer" target the peer that was
+    fastest in the first round (unless that is imageproc, which runs in one
+    process before the rounds)."""
+    if not o.target or o.target.kind == "self":
+        return None
+    if o.target.kind == "peer":
+        return o.target.peers[0]
+    first = {p: row[p][0] for p in o.target.peers if row.get(p) and row[p][0]}
+    if not first:
+        return None
+    fastest = min(first, key=first.get)
+    return None if fastest == "imageproc" else fastest
 
 
 def median_of(values: list[Optional[float]]) -> Optional[float]:
@@ -650,12 +666,14 @@ def write_report(args, root, selected, results, samples, thread_counts, env, mis
         "own wall time inside the host (`mmpipe apply --repeat`), input loading excluded and the allocation "
         "of the output included, as it is for the peers.",
         f"- The whole list was measured in {max(1, args.rounds)} rounds: the first timed every peer, the "
-        "later ones only mmpipe and the peer its target names. mmpipe cells and target-peer cells are "
-        "medians over the rounds; other peer cells are from the first round.",
-        "- In parentheses: mmpipe / peer (below 1 means mmpipe is faster); for the target peer, the median "
+        "later ones only mmpipe and the target's peer (the one it names, or for a \"fastest peer\" target "
+        "the peer fastest in the first round, unless that is imageproc, which runs once before the rounds). "
+        "mmpipe cells and those peers' cells are medians over the rounds; other peer cells are from the "
+        "first round.",
+        "- In parentheses: mmpipe / peer (below 1 means mmpipe is faster); for the target's peer, the median "
         "of the per-round ratios, each of two times taken within seconds of each other. The target column "
-        "says which ratio must hold; \"vs target\" is that ratio (per round, for a target peer or an "
-        "mmpipe-to-mmpipe ratio; against the first round's fastest peer for \"fastest peer\" targets).",
+        "says which ratio must hold; \"vs target\" is that ratio (mmpipe-to-mmpipe ratios are per round "
+        "too).",
         "- Timings on a shared machine are noisy (other builds may run at the same time; load average "
         f"{load[0]:.1f} when this run started and {load[1]:.1f} when it ended, on {cores} cores): compare "
         "rows of one run, not runs of different days.",
@@ -707,14 +725,16 @@ def write_report(args, root, selected, results, samples, thread_counts, env, mis
                     ratio = f" ({r:.2f}×)" if r else ""
                     cells.append(f"{fmt_ms(v)}{mark}{ratio}")
             if o.target:
+                per_round = samples.get((o.id, threads), {})
+                again = round_peer(o, per_round)
                 refs = [row.get(p) for p in o.target.peers if row.get(p)]
                 ref = min(refs) if refs else None
                 ratio = mine / ref if mine and ref else None
-                if o.target.kind == "peer":
-                    ratio = target_ratio(o, o.target.peers[0], samples.get((o.id, threads), {}))
+                if again:
+                    ref, ratio = row.get(again), target_ratio(o, again, per_round)
                 which = ""
                 if o.target.kind == "fastest" and ref:
-                    which = " (" + next(p for p in o.target.peers if row.get(p) == ref) + ")"
+                    which = " (" + (again or next(p for p in o.target.peers if row.get(p) == ref)) + ")"
                 cells += [o.target.describe(), (f"{ratio:.2f}×{which}" if ratio else "—"), met(ratio, o.target.limit)]
             else:
                 cells += ["—", "—", ""]
@@ -757,8 +777,9 @@ def write_report(args, root, selected, results, samples, thread_counts, env, mis
 
 
 def target_ratio(o, peer: str, row: dict[str, list[Optional[float]]]) -> Optional[float]:
-    """The per-round ratio to `peer` if it is the peer `o`'s target names."""
-    if not (o.target and o.target.kind == "peer" and peer in o.target.peers):
+    """The median per-round ratio to `peer` if it was timed in every round
+    (see `round_peer`)."""
+    if peer != round_peer(o, row):
         return None
     return round_ratio(row.get("mmpipe", []), row.get(peer, []))
 

@@ -34,6 +34,9 @@ pub struct ApplyArgs {
     /// Run N times and report the operator's median wall time (for benchmarks; inputs are re-read each time, outside the timing).
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     repeat: u32,
+    /// Run the whole graph N more times first, untimed (for benchmarks: the first run of a process pays for page faults and cold caches).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    warmup: u32,
 }
 
 fn toml_string(s: &str) -> String {
@@ -163,10 +166,12 @@ pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -
     };
     let mut walls = Vec::with_capacity(args.repeat as usize);
     let mut last = None;
-    for _ in 0..args.repeat {
+    for run in 0..args.warmup + args.repeat {
         match rt.run(&graph) {
             Ok(out) => {
-                walls.extend(out.timings.iter().filter(|t| t.node == node).map(|t| t.wall));
+                if run >= args.warmup {
+                    walls.extend(out.timings.iter().filter(|t| t.node == node).map(|t| t.wall));
+                }
                 last = Some(out);
             }
             Err(errors) => return report::run_failed(&errors),
