@@ -11,7 +11,7 @@
 # build the imageproc peer (framework/bench/imageproc-peer, a workspace of
 # its own, built into target/bench-imageproc); then peers.py generates the
 # images, times everything at 1 thread and at all threads, and writes the
-# report. A full run (5 rounds) takes about 20-25 minutes on 2 cores.
+# report. A full run (5 rounds) takes about 10-15 minutes on 2 cores.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
