@@ -607,10 +607,9 @@ def main() -> int:
                     f"{o.id} T={threads} round {r + 1}/{rounds}: "
                     + ", ".join(f"{k} {fmt_ms(v[-1])}" for k, v in row.items() if len(v) == r + 1)
                 )
-    results = {key: {name: median_of(v) for name, v in row.items()} for key, row in samples.items()}
 
     load = (load_before, os.getloadavg()[0])
-    write_report(args, root, selected, results, samples, thread_counts, env, missing_ops, model, cores, load)
+    write_report(args, root, selected, samples, thread_counts, env, missing_ops, model, cores, load)
     return 0
 
 
@@ -642,8 +641,10 @@ def round_ratio(num: list[Optional[float]], den: list[Optional[float]]) -> Optio
     return statistics.median(ratios) if ratios else None
 
 
-def write_report(args, root, selected, results, samples, thread_counts, env, missing_ops, model, cores, load) -> None:
+def write_report(args, root, selected, samples, thread_counts, env, missing_ops, model, cores, load) -> None:
     out = args.out or root / "docs" / "benchmarks.md"
+    # The cells: medians over the rounds.
+    results = {key: {name: median_of(v) for name, v in row.items()} for key, row in samples.items()}
     missing_peers = env["missing"] | ({"imageproc"} if not (args.imageproc and args.imageproc.exists()) else set())
     lines = [
         "# Benchmarks: mmpipe and its peers",
@@ -707,6 +708,8 @@ def write_report(args, root, selected, results, samples, thread_counts, env, mis
             if row is None:
                 continue
             mine = row.get("mmpipe")
+            per_round = samples[(o.id, threads)]
+            again = round_peer(o, per_round)
             cells.append(fmt_ms(mine) if mine is not None else ("not available" if o.id in missing_ops else "failed"))
             for peer in PEERS:
                 v = row.get(peer)
@@ -719,19 +722,18 @@ def write_report(args, root, selected, results, samples, thread_counts, env, mis
                     cells.append("failed")
                 else:
                     mark = "¹" if peer in SINGLE_THREADED and threads != 1 else ""
-                    r = target_ratio(o, peer, samples.get((o.id, threads), {}))
+                    r = round_ratio(per_round["mmpipe"], per_round[peer]) if peer == again else None
                     if r is None and mine:
                         r = mine / v
                     ratio = f" ({r:.2f}×)" if r else ""
                     cells.append(f"{fmt_ms(v)}{mark}{ratio}")
             if o.target:
-                per_round = samples.get((o.id, threads), {})
-                again = round_peer(o, per_round)
-                refs = [row.get(p) for p in o.target.peers if row.get(p)]
-                ref = min(refs) if refs else None
-                ratio = mine / ref if mine and ref else None
                 if again:
-                    ref, ratio = row.get(again), target_ratio(o, again, per_round)
+                    ref, ratio = row.get(again), round_ratio(per_round["mmpipe"], per_round[again])
+                else:
+                    refs = [row.get(p) for p in o.target.peers if row.get(p)]
+                    ref = min(refs) if refs else None
+                    ratio = mine / ref if mine and ref else None
                 which = ""
                 if o.target.kind == "fastest" and ref:
                     which = " (" + (again or next(p for p in o.target.peers if row.get(p) == ref)) + ")"
@@ -774,14 +776,6 @@ def write_report(args, root, selected, results, samples, thread_counts, env, mis
     ]
     out.write_text("\n".join(lines))
     log(f"wrote {out}")
-
-
-def target_ratio(o, peer: str, row: dict[str, list[Optional[float]]]) -> Optional[float]:
-    """The median per-round ratio to `peer` if it was timed in every round
-    (see `round_peer`)."""
-    if peer != round_peer(o, row):
-        return None
-    return round_ratio(row.get("mmpipe", []), row.get(peer, []))
 
 
 def met(ratio: Optional[float], limit: float) -> str:

@@ -1105,15 +1105,15 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
         y0: usize,
         band: &mut ImageMut<'_, T>,
         sink: &mut RowSink<T>,
-        mut watch: Option<NanWatch>,
+        watch: Option<NanWatch>,
     ) -> bool {
         self.restart(y0);
         let (src, has_nan) = (self.src, watch.is_none() && T::HAS_NAN);
-        let mut clean = true;
-        for i in 0..band.height() {
+        let n = band.height();
+        let clean = NanWatch::rows(watch, ops, src, y0, n, |i| {
             // The next row of the band, to prefetch while this one is
             // written (not for streamed rows: their stores skip the cache).
-            let ahead = match i + 1 < band.height() && !sink.stream {
+            let ahead = match i + 1 < n && !sink.stream {
                 true => band.row(i + 1).as_ptr() as *const u8,
                 false => std::ptr::null(),
             };
@@ -1123,11 +1123,7 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
                     ops.nan_to_identity::<T, O>(out);
                 }
             });
-            if !NanWatch::clean_through(&mut watch, ops, src, y0 + i) {
-                clean = false;
-                break;
-            }
-        }
+        });
         sink.finish();
         clean
     }
@@ -1135,9 +1131,10 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
 
 /// Checks the source rows a band has read for NaN, so that a NaN-free band
 /// (nearly all of them) is computed once, with plain compare-and-select
-/// combines ([`NoNan`]), in a single pass over memory. The band calls
-/// [`NanWatch::clean_through`] after each output row: the rows that row
-/// read are still in cache, so the check costs no memory traffic. At the
+/// combines ([`NoNan`]), in a single pass over memory. The band runs its
+/// rows through [`NanWatch::rows`], which checks after each output row the
+/// source rows it read: they are still in cache, so the check costs no
+/// memory traffic. At the
 /// first NaN the band stops, and it is computed again with NaN-skipping
 /// combines (the rows written so far are overwritten; the plain combines
 /// only ever give wrong values on NaN, never fail). Checking the band's
@@ -1165,6 +1162,24 @@ impl NanWatch {
             next: y0.saturating_sub(up),
             down,
         }
+    }
+
+    /// Calls `row(i)` for the rows `i` in `0..n` of the band starting at
+    /// output row `y0`, in order, checking after each row the source rows it
+    /// read ([`NanWatch::clean_through`]); at the first NaN it stops and
+    /// returns `false`.
+    fn rows<S: RowOps, T: MorphPixel>(
+        mut watch: Option<NanWatch>,
+        ops: S,
+        src: ImageView<'_, T>,
+        y0: usize,
+        n: usize,
+        mut row: impl FnMut(usize),
+    ) -> bool {
+        (0..n).all(|i| {
+            row(i);
+            NanWatch::clean_through(&mut watch, ops, src, y0 + i)
+        })
     }
 
     /// Checks the source rows that output row `y` read and no earlier row
@@ -1426,23 +1441,18 @@ fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     y0: usize,
     band: &mut ImageMut<'_, f32>,
     sink: &mut RowSink<f32>,
-    mut watch: Option<NanWatch>,
+    watch: Option<NanWatch>,
 ) -> bool {
     both.restart(y0);
     let has_nan = watch.is_none() && T::HAS_NAN;
-    let mut clean = true;
-    for i in 0..band.height() {
+    let clean = NanWatch::rows(watch, ops, src, y0, band.height(), |i| {
         let y = y0 + i;
         let (e, d) = both.row(ops, y, has_nan);
         sink.put(band, i, |out| match kind {
             Derived::Gradient => ops.gradient(d, e, out),
             Derived::Laplacian => ops.laplacian(src.row(y), d, e, out),
         });
-        if !NanWatch::clean_through(&mut watch, ops, src, y) {
-            clean = false;
-            break;
-        }
-    }
+    });
     sink.finish();
     clean
 }
@@ -1531,21 +1541,16 @@ fn gradient_laplacian_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     lap: &mut ImageMut<'_, f32>,
     rho_sink: &mut RowSink<f32>,
     lap_sink: &mut RowSink<f32>,
-    mut watch: Option<NanWatch>,
+    watch: Option<NanWatch>,
 ) -> bool {
     both.restart(y0);
     let has_nan = watch.is_none() && T::HAS_NAN;
-    let mut clean = true;
-    for i in 0..rho.height() {
+    let clean = NanWatch::rows(watch, ops, src, y0, rho.height(), |i| {
         let y = y0 + i;
         let (e, d) = both.row(ops, y, has_nan);
         rho_sink.put(rho, i, |out| ops.gradient(d, e, out));
         lap_sink.put(lap, i, |out| ops.laplacian(src.row(y), d, e, out));
-        if !NanWatch::clean_through(&mut watch, ops, src, y) {
-            clean = false;
-            break;
-        }
-    }
+    });
     rho_sink.finish();
     lap_sink.finish();
     clean
