@@ -48,7 +48,15 @@ pub const ABI_MAJOR: u32 = 1;
 ///
 /// * 1.1: [`HostApi::alloc_image_for_overwrite`], in a word that was
 ///   reserved (zero, so `None`, on a 1.0 host).
-pub const ABI_MINOR: u32 = 1;
+/// * 1.2: [`OpDescriptor::check`], in a word that was reserved (zero, so
+///   `None`, in a 1.0 or 1.1 plugin): the host asks the operator, while it
+///   validates a pipeline, whether it accepts a node's parameters, so that
+///   rules the schema cannot express (between parameters, or between a
+///   parameter and the connected inputs) refuse the pipeline before
+///   anything runs. Schemas may also carry `allowed` and `odd` on integer
+///   parameters and `len` on float lists; a 1.1 host ignores them (and the
+///   operator still refuses such values when it runs).
+pub const ABI_MINOR: u32 = 2;
 
 /// The signature of [`HostApi::alloc_image`] and
 /// [`HostApi::alloc_image_for_overwrite`].
@@ -180,6 +188,11 @@ pub struct PluginHeader {
 /// Signature of an operator's `run` entry point.
 pub type RunFn = unsafe extern "C" fn(user: *const c_void, call: *const RawCall) -> Status;
 
+/// Signature of an operator's `check` entry point (since 1.2): returns
+/// [`status::OK`] when the operator would accept the parameters, otherwise
+/// [`status::INVALID_PARAM`] after reporting through [`RawCheck::report`].
+pub type CheckFn = unsafe extern "C" fn(user: *const c_void, check: *const RawCheck) -> Status;
+
 /// One operator of a plugin.
 #[repr(C)]
 #[derive(Debug)]
@@ -192,8 +205,11 @@ pub struct OpDescriptor {
     pub user: *const c_void,
     /// Runs the operator once on whole images.
     pub run: RunFn,
+    /// Since 1.2 (`None` in older plugins): checks a node's parameters
+    /// without running anything.
+    pub check: Option<CheckFn>,
     /// Room to grow.
-    pub reserved: [usize; 4],
+    pub reserved: [usize; 3],
 }
 
 /// Kinds of [`RawValue`].
@@ -342,6 +358,33 @@ pub struct RawCall {
     pub reserved: [usize; 4],
 }
 
+/// A parameter check (since 1.2): the parameters of one pipeline node, as
+/// for [`RawCall`], and which of its input ports are connected.
+#[repr(C)]
+#[derive(Debug)]
+pub struct RawCheck {
+    /// `size_of::<RawCheck>()` as the host was built.
+    pub struct_size: u32,
+    /// Number of entries in `params`.
+    pub n_params: u32,
+    /// Number of entries in `connected`: one per input port of the schema.
+    pub n_inputs: u32,
+    /// Zero.
+    pub reserved0: u32,
+    /// Parameter values, defaults filled in, each already checked against
+    /// its declaration.
+    pub params: *const RawParam,
+    /// Per input port, in schema order: 1 when connected, 0 when not.
+    pub connected: *const u8,
+    /// Opaque host context; pass it to `report`.
+    pub ctx: *mut c_void,
+    /// Reports why the parameters are refused: the parameter the problem
+    /// is about (empty for none in particular) and the message.
+    pub report: unsafe extern "C" fn(ctx: *mut c_void, param: RawStr, message: RawStr),
+    /// Room to grow.
+    pub reserved: [usize; 4],
+}
+
 /// A chunk of work for [`HostApi::parallel_for`]: items `begin..end`.
 pub type TaskFn = unsafe extern "C" fn(user: *const c_void, begin: usize, end: usize);
 
@@ -400,6 +443,8 @@ pub const OP_DESCRIPTOR_SIZE: u32 = std::mem::size_of::<OpDescriptor>() as u32;
 pub const CALL_SIZE: u32 = std::mem::size_of::<RawCall>() as u32;
 /// See [`PluginHeader::host_api_size`].
 pub const HOST_API_SIZE: u32 = std::mem::size_of::<HostApi>() as u32;
+/// See [`RawCheck::struct_size`].
+pub const CHECK_SIZE: u32 = std::mem::size_of::<RawCheck>() as u32;
 
 #[cfg(test)]
 mod tests {
@@ -428,6 +473,15 @@ mod tests {
             std::mem::offset_of!(HostApi, alloc_image_for_overwrite),
             16 + 8 * 7
         );
+    }
+
+    /// 1.2 took a reserved word of [`OpDescriptor`]; the descriptor did not
+    /// grow, so 1.0 and 1.1 plugins (zero there) read as having no check.
+    #[test]
+    fn the_descriptor_grew_into_its_reserved_words() {
+        assert_eq!(OP_DESCRIPTOR_SIZE as usize, 16 + 16 + 8 + 8 + 8 * 4);
+        assert_eq!(std::mem::offset_of!(OpDescriptor, check), 16 + 16 + 8 + 8);
+        assert_eq!(std::mem::size_of::<Option<CheckFn>>(), std::mem::size_of::<usize>());
     }
 
     #[test]

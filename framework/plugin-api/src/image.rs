@@ -8,21 +8,57 @@
 use crate::abi::RawImage;
 use crate::schema::PixelFormat;
 
-/// A pixel type of an edge image.
-pub trait Pixel: Copy + Default + PartialOrd + Send + Sync + std::fmt::Debug + 'static {
+mod sealed {
+    /// Only this crate implements [`super::Pixel`].
+    pub trait Sealed {}
+    impl Sealed for u8 {}
+    impl Sealed for u16 {}
+    impl Sealed for f32 {}
+}
+
+/// A pixel type of an edge image: `u8` (`gray8`), `u16` (`gray16`) or `f32`
+/// (`grayf32`).
+///
+/// The trait is sealed: image views compute row strides from
+/// `size_of::<T>()`, so a pixel type whose size differed from its format's
+/// would let safe code write past the rows the host allocated. The three
+/// implementations are checked at compile time (`size_of::<T>()` equals
+/// [`PixelFormat::bytes_per_pixel`]), and no other crate can add one:
+///
+/// ```compile_fail
+/// use mmpipe_plugin_api::{Pixel, PixelFormat};
+/// #[derive(Clone, Copy, Default, PartialEq, PartialOrd, Debug)]
+/// struct Wide(u64);
+/// impl Pixel for Wide {
+///     const FORMAT: PixelFormat = PixelFormat::Gray8;
+/// }
+/// ```
+///
+/// (The same type without that `impl` compiles: the seal is the only
+/// reason the block above fails.)
+///
+/// ```
+/// #[derive(Clone, Copy, Default, PartialEq, PartialOrd, Debug)]
+/// struct Wide(u64);
+/// ```
+pub trait Pixel: sealed::Sealed + Copy + Default + PartialOrd + Send + Sync + std::fmt::Debug + 'static {
     /// The matching format.
     const FORMAT: PixelFormat;
 }
 
-impl Pixel for u8 {
-    const FORMAT: PixelFormat = PixelFormat::Gray8;
+macro_rules! pixel {
+    ($t:ty, $format:expr) => {
+        impl Pixel for $t {
+            const FORMAT: PixelFormat = $format;
+        }
+        const _: () = assert!(std::mem::size_of::<$t>() == $format.bytes_per_pixel());
+        const _: () = assert!(std::mem::align_of::<$t>() <= $format.bytes_per_pixel());
+    };
 }
-impl Pixel for u16 {
-    const FORMAT: PixelFormat = PixelFormat::Gray16;
-}
-impl Pixel for f32 {
-    const FORMAT: PixelFormat = PixelFormat::GrayF32;
-}
+
+pixel!(u8, PixelFormat::Gray8);
+pixel!(u16, PixelFormat::Gray16);
+pixel!(f32, PixelFormat::GrayF32);
 
 /// A read-only image view: `height` rows of `width` pixels, `stride` pixels
 /// apart.
@@ -256,48 +292,22 @@ impl<'a, T: Pixel> ImageMut<'a, T> {
             .collect()
     }
 
-    /// Splits the image into disjoint row bands for parallel writing: calls
-    /// `f(y, row)` for every row, spreading bands over the host's pool.
+    /// Calls `f(y, row)` for every row, spreading bands of rows over the
+    /// host's pool (see [`crate::parallel::for_each_band`] for kernels that
+    /// carry state from one row to the next).
     pub fn par_rows<F>(&mut self, ctx: &crate::RunContext<'_>, f: F) -> Result<(), crate::OpError>
     where
         F: Fn(usize, &mut [T]) + Sync,
     {
-        let rows = RowPtr {
-            ptr: self.ptr,
-            width: self.width,
-            stride: self.stride,
-        };
-        let grain = (16 * 1024 / self.width.max(1)).clamp(1, 64);
-        ctx.parallel_for(self.height, grain, |range| {
-            for y in range {
-                // SAFETY: each row index is handed to exactly one task, so the
-                // slices never overlap; `&mut self` is held for the duration.
-                let row = unsafe { rows.row(y) };
-                f(y, row);
+        if self.height == 0 {
+            return Ok(());
+        }
+        let band_rows = (16 * 1024 / self.width.max(1)).clamp(1, 64);
+        crate::parallel::for_each_band(ctx, self, band_rows, |y0, band| {
+            for y in 0..band.height() {
+                f(y0 + y, band.row_mut(y));
             }
         })
-    }
-}
-
-#[derive(Clone, Copy)]
-struct RowPtr<T> {
-    ptr: *mut T,
-    width: usize,
-    stride: usize,
-}
-
-// SAFETY: used only to hand disjoint rows to parallel tasks.
-unsafe impl<T: Send> Sync for RowPtr<T> {}
-// SAFETY: as above.
-unsafe impl<T: Send> Send for RowPtr<T> {}
-
-impl<T> RowPtr<T> {
-    /// # Safety
-    /// `y` must be in bounds and no other live slice may cover row `y`.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn row(&self, y: usize) -> &mut [T] {
-        // SAFETY: guaranteed by the caller.
-        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(y * self.stride), self.width) }
     }
 }
 

@@ -5,28 +5,38 @@
 //! exports them with [`export_plugin!`]:
 //!
 //! ```
-//! use mmpipe_plugin_api::{AnyImage, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext};
+//! use mmpipe_plugin_api::{params, AnyImage, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext};
+//!
+//! params! {
+//!     /// Parameters of `brighten`.
+//!     #[derive(Debug, Clone)]
+//!     pub struct BrightenParams {
+//!         /// What to add to every pixel.
+//!         #[param(unit("grey level"))]
+//!         pub amount: u8 = 10,
+//!     }
+//! }
 //!
 //! /// Adds a constant to every pixel of an 8-bit image, saturating at 255.
 //! struct Brighten;
 //!
 //! impl Operator for Brighten {
+//!     type Params = BrightenParams;
+//!
 //!     fn schema(&self) -> OpSchema {
 //!         OpSchema::new("brighten", "Adds a constant to every pixel")
 //!             .input(PortSpec::image("image", &[PixelFormat::Gray8]))
-//!             .output(PortSpec::image("image", &[PixelFormat::Gray8]))
-//!             .param(ParamSpec::int("amount", Some(0), Some(255)).default(10))
+//!             .output(PortSpec::image("image", &[PixelFormat::Gray8]).same_size_as("image"))
 //!     }
 //!
-//!     fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+//!     fn run(&self, ctx: &RunContext<'_>, p: &BrightenParams) -> Result<(), OpError> {
 //!         let AnyImage::Gray8(src) = ctx.image("image")? else {
 //!             return Err(OpError::unsupported_format("image", ctx.image("image")?.format()));
 //!         };
-//!         let amount = ctx.i64("amount")? as u8;
-//!         let mut out = ctx.alloc::<u8>("image", src.width(), src.height())?;
+//!         let mut out = ctx.alloc_for_overwrite::<u8>("image", src.width(), src.height())?;
 //!         out.par_rows(ctx, |y, row| {
-//!             for (o, &p) in row.iter_mut().zip(src.row(y)) {
-//!                 *o = p.saturating_add(amount);
+//!             for (o, &v) in row.iter_mut().zip(src.row(y)) {
+//!                 *o = v.saturating_add(p.amount);
 //!             }
 //!         })
 //!     }
@@ -42,13 +52,18 @@
 //! #     let out = testing::run(&Brighten, &[("image", Image::<u8>::from_vec(2, 1, vec![1, 250]).into())],
 //! #         &[("amount", Value::Int(10))]).unwrap();
 //! #     assert_eq!(out.image("image").as_gray8().unwrap().pixels(), &[11, 255]);
+//! #     let err = testing::run(&Brighten, &[("image", Image::<u8>::new(1, 1).into())],
+//! #         &[("amount", Value::Int(300))]).unwrap_err();
+//! #     assert_eq!(err.message, "parameter `amount` = 300 is out of range");
 //! # }
 //! ```
 //!
-//! The host validates pipelines against each operator's [`OpSchema`] before
-//! anything runs, so `run` receives only well-typed, in-range parameters. The
-//! host owns output buffers ([`RunContext::alloc`]) and the thread pool
-//! ([`RunContext::parallel_for`], [`ImageMut::par_rows`]). Panics are caught
+//! Parameters are declared once, as a struct ([`params!`], see [`params`]):
+//! the declaration is the schema the host validates pipelines against
+//! before anything runs, and `run` receives the struct decoded, every rule
+//! of the declaration already checked. The host owns output buffers
+//! ([`RunContext::alloc`]) and the thread pool ([`RunContext::parallel_for`],
+//! [`ImageMut::par_rows`], [`parallel::for_each_band`]). Panics are caught
 //! at the boundary and reported as errors.
 //!
 //! [`testing::run`] runs an operator in-process for unit tests, through the
@@ -59,13 +74,17 @@ pub mod abi;
 pub mod image;
 pub mod operator;
 pub mod parallel;
+pub mod params;
 pub mod schema;
 pub mod se;
 pub mod testing;
 pub mod value;
 
 pub use image::{AnyImage, Image, ImageMut, ImageView, OwnedImage, Pixel};
-pub use operator::{ErrorKind, OpError, Operator, RunContext};
+pub use operator::{schema_of, ErrorKind, OpError, Operator, RunContext};
+pub use params::{
+    CheckContext, InputPath, OutputPath, ParamEnum, ParamError, ParamKind, Params, Point, Violation,
+};
 pub use schema::{ChoiceVariant, OpSchema, ParamSpec, ParamType, PixelFormat, PortKind, PortSpec};
-pub use se::{SeShape, StructuringElement};
+pub use se::{SeError, SeShape, StructuringElement};
 pub use value::Value;

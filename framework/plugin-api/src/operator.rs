@@ -6,10 +6,10 @@
 //! they check the call, catch panics (a panic must never unwind into the
 //! host, which would abort the process) and turn results into status codes.
 
-use crate::abi::{self, status, RawCall, RawImage, RawStr, RawValue, Status};
+use crate::abi::{self, status, RawCall, RawCheck, RawImage, RawParam, RawStr, RawValue, Status};
 use crate::image::{AnyImage, ImageMut, ImageView, Pixel};
+use crate::params::{self, ParamError, Params};
 use crate::schema::{OpSchema, PixelFormat};
-use crate::se::StructuringElement;
 use crate::value::{self, Value};
 use std::ffi::c_void;
 use std::ops::Range;
@@ -21,16 +21,75 @@ use std::sync::Mutex;
 /// Implementations are stateless values (configuration comes in through the
 /// parameters of each call), shared by every thread of the host.
 pub trait Operator: Send + Sync + 'static {
-    /// Ports and parameters. Called once when the plugin is loaded.
+    /// The parameters, declared once with [`params!`](crate::params!) (or
+    /// `()` for none): they make the schema's parameter list, are checked by
+    /// the host before anything runs, and arrive decoded in [`Operator::run`].
+    type Params: Params;
+
+    /// Name, documentation and ports. The parameters are added from
+    /// [`Operator::Params`]; [`schema_of`] gives the whole schema. Called
+    /// once when the plugin is loaded.
     fn schema(&self) -> OpSchema;
 
-    /// Runs the operator once on whole images. Parameters have been validated
-    /// against the schema and defaults filled in.
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError>;
+    /// Runs the operator once on whole images, with parameters that passed
+    /// every rule of their declaration.
+    fn run(&self, ctx: &RunContext<'_>, params: &Self::Params) -> Result<(), OpError>;
+}
+
+/// The whole schema of an operator: [`Operator::schema`] with the parameters
+/// of [`Operator::Params`]. Panics when `schema()` declares parameters
+/// itself (they belong in `Params`, where they are declared once).
+pub fn schema_of<O: Operator>(op: &O) -> OpSchema {
+    let mut schema = op.schema();
+    assert!(
+        schema.params.is_empty(),
+        "operator `{}` lists parameters in schema(): declare them in its Params type instead",
+        schema.name
+    );
+    schema.params = O::Params::specs();
+    schema
+}
+
+/// An operator with its parameter type erased, as [`export_plugin!`]
+/// (crate::export_plugin) stores it. Implemented for every [`Operator`].
+#[doc(hidden)]
+pub trait DynOperator: Send + Sync + 'static {
+    /// [`schema_of`].
+    fn full_schema(&self) -> OpSchema;
+    /// Decodes the parameters of `ctx` and runs.
+    fn run_erased(&self, ctx: &RunContext<'_>) -> Result<(), OpError>;
+    /// Decodes and checks parameters without running.
+    fn check_erased(
+        &self,
+        schema: &OpSchema,
+        values: &[(String, Value)],
+        connected: &[bool],
+    ) -> Result<(), ParamError>;
+}
+
+impl<O: Operator> DynOperator for O {
+    fn full_schema(&self) -> OpSchema {
+        schema_of(self)
+    }
+
+    fn run_erased(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+        let params = params::decode::<O::Params>(ctx.schema, &ctx.params, &ctx.connected)?;
+        self.run(ctx, &params)
+    }
+
+    fn check_erased(
+        &self,
+        schema: &OpSchema,
+        values: &[(String, Value)],
+        connected: &[bool],
+    ) -> Result<(), ParamError> {
+        params::decode::<O::Params>(schema, values, connected).map(drop)
+    }
 }
 
 /// Why an operator failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum ErrorKind {
     /// A parameter value the operator cannot use.
     InvalidParam,
@@ -166,6 +225,7 @@ pub struct RunContext<'a> {
     host: &'a abi::HostApi,
     schema: &'a OpSchema,
     params: Vec<(String, Value)>,
+    connected: Vec<bool>,
 }
 
 impl std::fmt::Debug for RunContext<'_> {
@@ -206,26 +266,18 @@ impl<'a> RunContext<'a> {
                 schema.inputs.len()
             )));
         }
-        let raw_params: &[abi::RawParam] = if call.n_params == 0 {
-            &[]
-        } else {
-            // SAFETY: the caller guarantees `params` holds `n_params` entries.
-            unsafe { std::slice::from_raw_parts(call.params, call.n_params as usize) }
-        };
-        let mut params = Vec::with_capacity(raw_params.len());
-        for p in raw_params {
-            // SAFETY: as above; names and values are valid for the call.
-            let name = unsafe { p.name.to_string_lossy() };
-            // SAFETY: as above.
-            let value = unsafe { value::decode(&p.value) }
-                .map_err(|e| OpError::internal(format!("parameter `{name}`: {e}")))?;
-            params.push((name, value));
-        }
+        // SAFETY: the caller guarantees `params` holds `n_params` entries.
+        let params = unsafe { decode_params(call.params, call.n_params) }.map_err(OpError::internal)?;
+        let connected = (0..schema.inputs.len())
+            // SAFETY: `inputs` holds `n_inputs` values (checked above).
+            .map(|i| unsafe { (*call.inputs.add(i)).kind } != abi::value_kind::NONE)
+            .collect();
         Ok(RunContext {
             call,
             host,
             schema,
             params,
+            connected,
         })
     }
 
@@ -234,61 +286,18 @@ impl<'a> RunContext<'a> {
         self.schema
     }
 
-    /// A parameter value.
+    /// The raw value of parameter `name`, as the host passed it (every
+    /// parameter of the schema, defaults filled in).
+    ///
+    /// An escape hatch: operators receive their parameters decoded, as the
+    /// struct of [`Operator::Params`]; this is for code that must see the
+    /// values as they crossed the ABI.
     pub fn param(&self, name: &str) -> Result<&Value, OpError> {
         self.params
             .iter()
             .find(|(k, _)| k == name)
             .map(|(_, v)| v)
             .ok_or_else(|| OpError::invalid_param(format!("parameter `{name}` was not passed")))
-    }
-
-    fn typed<T>(&self, name: &str, what: &str, get: impl Fn(&Value) -> Option<T>) -> Result<T, OpError> {
-        let v = self.param(name)?;
-        get(v).ok_or_else(|| OpError::invalid_param(format!("parameter `{name}` must be {what}, got {v}")))
-    }
-
-    /// A float parameter.
-    pub fn f64(&self, name: &str) -> Result<f64, OpError> {
-        self.typed(name, "a number", Value::as_f64)
-    }
-
-    /// An integer parameter.
-    pub fn i64(&self, name: &str) -> Result<i64, OpError> {
-        self.typed(name, "an integer", Value::as_i64)
-    }
-
-    /// A boolean parameter.
-    pub fn bool(&self, name: &str) -> Result<bool, OpError> {
-        self.typed(name, "a boolean", Value::as_bool)
-    }
-
-    /// A string parameter (also enums and paths).
-    pub fn str(&self, name: &str) -> Result<&str, OpError> {
-        let v = self.param(name)?;
-        v.as_str()
-            .ok_or_else(|| OpError::invalid_param(format!("parameter `{name}` must be a string, got {v}")))
-    }
-
-    /// A structuring-element parameter.
-    pub fn structuring_element(&self, name: &str) -> Result<StructuringElement, OpError> {
-        StructuringElement::parse(self.param(name)?)
-            .map_err(|e| OpError::invalid_param(format!("parameter `{name}`: {e}")))
-    }
-
-    /// A list-of-floats parameter.
-    pub fn f64_list(&self, name: &str) -> Result<Vec<f64>, OpError> {
-        self.typed(name, "a list of numbers", |v| {
-            v.as_list()?.iter().map(Value::as_f64).collect::<Option<Vec<_>>>()
-        })
-    }
-
-    /// A point parameter `[x, y]`.
-    pub fn point(&self, name: &str) -> Result<(i64, i64), OpError> {
-        self.typed(name, "a point [x, y]", |v| match v.as_list()? {
-            [x, y] => Some((x.as_i64()?, y.as_i64()?)),
-            _ => None,
-        })
     }
 
     fn raw_input(&self, port: &str) -> Result<&'a RawValue, OpError> {
@@ -303,9 +312,9 @@ impl<'a> RunContext<'a> {
 
     /// Whether an (optional) input port is connected.
     pub fn has_input(&self, port: &str) -> bool {
-        self.raw_input(port)
-            .map(|v| v.kind != abi::value_kind::NONE)
-            .unwrap_or(false)
+        self.schema
+            .input_index(port)
+            .is_some_and(|i| self.connected[i])
     }
 
     /// An image input.
@@ -404,11 +413,21 @@ impl<'a> RunContext<'a> {
                 format!("cannot allocate a {width}x{height} {} output `{port}`", T::FORMAT),
             ));
         }
-        if raw.width != w || raw.height != h || raw.format != T::FORMAT.code() {
+        let bpp = std::mem::size_of::<T>();
+        let fits = raw.width == w
+            && raw.height == h
+            && raw.format == T::FORMAT.code()
+            && raw.stride % bpp == 0
+            && raw.stride >= width * bpp
+            && (raw.data as usize) % std::mem::align_of::<T>() == 0
+            && (!raw.data.is_null() || width == 0 || height == 0);
+        if !fits {
             return Err(OpError::internal("host allocated an image of the wrong shape"));
         }
-        // SAFETY: the host allocated a fresh buffer of this shape that only
-        // this view writes until `run` returns, aligned for `T`.
+        // SAFETY: the host allocated a fresh buffer of this shape (checked
+        // above: `T` is one of the sealed pixel types, whose size is its
+        // format's, and the stride holds a row of them) that only this view
+        // writes until `run` returns, aligned for `T`.
         Ok(unsafe { ImageMut::from_raw(&raw) })
     }
 
@@ -537,12 +556,51 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// Reads the parameters of a call or a check.
+///
+/// # Safety
+/// `raw` must hold `n` valid parameters (or `n` be 0).
+unsafe fn decode_params(raw: *const RawParam, n: u32) -> Result<Vec<(String, Value)>, String> {
+    let raw: &[RawParam] = if n == 0 || raw.is_null() {
+        &[]
+    } else {
+        // SAFETY: the caller guarantees `raw` holds `n` entries.
+        unsafe { std::slice::from_raw_parts(raw, n as usize) }
+    };
+    raw.iter()
+        .map(|p| {
+            // SAFETY: names and values are valid for the call.
+            let name = unsafe { p.name.to_string_lossy() };
+            // SAFETY: as above.
+            let value = unsafe { value::decode(&p.value) }.map_err(|e| format!("parameter `{name}`: {e}"))?;
+            Ok((name, value))
+        })
+        .collect()
+}
+
+/// What a descriptor's `user` pointer points to: an operator and its
+/// schema. The trampolines are generic over it so that the in-process test
+/// harness calls an operator through exactly the code the host calls.
+pub(crate) trait Target {
+    fn op(&self) -> &dyn DynOperator;
+    fn schema(&self) -> &OpSchema;
+}
+
 /// One exported operator with the data its descriptor points into.
 struct ExportedOp {
-    op: Box<dyn Operator>,
+    op: Box<dyn DynOperator>,
     schema: OpSchema,
     name: String,
     schema_json: String,
+}
+
+impl Target for ExportedOp {
+    fn op(&self) -> &dyn DynOperator {
+        &*self.op
+    }
+    fn schema(&self) -> &OpSchema {
+        &self.schema
+    }
 }
 
 /// The data behind a plugin's [`abi::PluginHeader`]; built once by
@@ -576,11 +634,11 @@ unsafe impl Send for ExportedPlugin {}
 
 impl ExportedPlugin {
     /// Builds the header for a list of operators.
-    pub fn new(name: &str, version: &str, ops: Vec<Box<dyn Operator>>) -> Self {
+    pub fn new(name: &str, version: &str, ops: Vec<Box<dyn DynOperator>>) -> Self {
         let ops: Vec<ExportedOp> = ops
             .into_iter()
             .map(|op| {
-                let schema = op.schema();
+                let schema = op.full_schema();
                 ExportedOp {
                     name: schema.name.clone(),
                     schema_json: schema.to_json(),
@@ -595,8 +653,9 @@ impl ExportedPlugin {
                 name: RawStr::borrow(&e.name),
                 schema_json: RawStr::borrow(&e.schema_json),
                 user: e as *const ExportedOp as *const c_void,
-                run: run_trampoline,
-                reserved: [0; 4],
+                run: run_trampoline::<ExportedOp>,
+                check: Some(check_trampoline::<ExportedOp>),
+                reserved: [0; 3],
             })
             .collect();
         let name = name.to_string();
@@ -646,17 +705,20 @@ pub fn entry(
 }
 
 /// The `run` function of every exported operator.
-unsafe extern "C" fn run_trampoline(user: *const c_void, call: *const RawCall) -> Status {
+///
+/// # Safety
+/// `user` must point to a live `T` and `call` be a valid call from the host.
+pub(crate) unsafe extern "C" fn run_trampoline<T: Target>(user: *const c_void, call: *const RawCall) -> Status {
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         if user.is_null() || call.is_null() {
             return Err(OpError::internal("null call"));
         }
-        // SAFETY: `user` is the `ExportedOp` this descriptor was built from,
-        // alive for the life of the process.
-        let exported = unsafe { &*(user as *const ExportedOp) };
+        // SAFETY: `user` is the `T` this descriptor was built from, alive
+        // for as long as the descriptor.
+        let target = unsafe { &*(user as *const T) };
         // SAFETY: the host passes a valid call for the duration of `run`.
-        let ctx = unsafe { RunContext::from_raw(&*call, &exported.schema) }?;
-        exported.op.run(&ctx)
+        let ctx = unsafe { RunContext::from_raw(&*call, target.schema()) }?;
+        target.op().run_erased(&ctx)
     }));
     let error = match outcome {
         Ok(Ok(())) => return status::OK,
@@ -678,6 +740,47 @@ unsafe extern "C" fn run_trampoline(user: *const c_void, call: *const RawCall) -
         }
     }
     error.kind.status()
+}
+
+/// The `check` function of every exported operator (ABI 1.2): decodes the
+/// parameters exactly as `run` does, and runs the [`Params::check`] rules.
+///
+/// # Safety
+/// `user` must point to a live `T` and `check` be a valid check from the host.
+pub(crate) unsafe extern "C" fn check_trampoline<T: Target>(user: *const c_void, check: *const RawCheck) -> Status {
+    if user.is_null() || check.is_null() {
+        return status::INTERNAL;
+    }
+    // SAFETY: the host passes a valid check for the duration of the call.
+    let check = unsafe { &*check };
+    if (check.struct_size as usize) < std::mem::size_of::<RawCheck>() {
+        return status::INTERNAL;
+    }
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: `user` is the `T` this descriptor was built from.
+        let target = unsafe { &*(user as *const T) };
+        // SAFETY: the host passes `n_params` valid parameters.
+        let values = unsafe { decode_params(check.params, check.n_params) }
+            .map_err(|e| ParamError::invalid("", e))?;
+        let connected: Vec<bool> = (0..target.schema().inputs.len())
+            .map(|i| {
+                // SAFETY: `connected` holds `n_inputs` flags; `i` is bounded by both.
+                i < check.n_inputs as usize && unsafe { *check.connected.add(i) } != 0
+            })
+            .collect();
+        target.op().check_erased(target.schema(), &values, &connected)
+    }));
+    let (code, param, message) = match outcome {
+        Ok(Ok(())) => return status::OK,
+        Ok(Err(e)) => (status::INVALID_PARAM, e.param.clone(), e.to_string()),
+        Err(payload) => (status::PANIC, String::new(), panic_message(&*payload)),
+    };
+    // Reporting must not unwind either.
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: host function for this call; the strings outlive it.
+        unsafe { (check.report)(check.ctx, RawStr::borrow(&param), RawStr::borrow(&message)) }
+    }));
+    code
 }
 
 /// Exports a plugin's operators through the one entry symbol.
@@ -742,7 +845,7 @@ macro_rules! export_plugin {
                 $crate::operator::ExportedPlugin::new(
                     $name,
                     $version,
-                    ::std::vec![$(::std::boxed::Box::new($op) as ::std::boxed::Box<dyn $crate::Operator>),*],
+                    ::std::vec![$(::std::boxed::Box::new($op) as ::std::boxed::Box<dyn $crate::operator::DynOperator>),*],
                 )
             }
             $crate::operator::entry(&PLUGIN, build)

@@ -42,7 +42,7 @@ impl PixelFormat {
     }
 
     /// Bytes per pixel.
-    pub fn bytes_per_pixel(self) -> usize {
+    pub const fn bytes_per_pixel(self) -> usize {
         match self {
             PixelFormat::Gray8 => 1,
             PixelFormat::Gray16 => 2,
@@ -216,6 +216,11 @@ pub enum ParamType {
         min: Option<i64>,
         /// Largest allowed value.
         max: Option<i64>,
+        /// When not empty, the only values allowed (within `min..=max`).
+        /// Since ABI 1.2; older hosts read only `min` and `max`.
+        allowed: Vec<i64>,
+        /// Only odd values (window sides centred on a pixel). Since ABI 1.2.
+        odd: bool,
     },
     /// A finite float in the range (bounds inclusive unless marked
     /// exclusive).
@@ -238,12 +243,15 @@ pub enum ParamType {
     StructuringElement,
     /// An `[x, y]` pixel position.
     Point,
-    /// A list of finite floats, each within the range.
+    /// A non-empty list of finite floats, each within the range.
     FloatList {
         /// Lower bound of every item.
         min: Option<f64>,
         /// Upper bound of every item.
         max: Option<f64>,
+        /// When set, the exact number of items (four points are 8 numbers).
+        /// Since ABI 1.2.
+        len: Option<usize>,
     },
     /// A file to read; relative paths are resolved against the pipeline file
     /// and the host checks that it exists before running.
@@ -290,12 +298,28 @@ impl ParamType {
     /// `one of "reflect101", "reflect"`), or `None` when unconstrained.
     pub fn describe_constraint(&self, param: &str) -> Option<String> {
         match self {
-            ParamType::Int { min, max } => match (min, max) {
-                (Some(a), Some(b)) => Some(format!("{a} <= {param} <= {b}")),
-                (Some(a), None) => Some(format!("{param} >= {a}")),
-                (None, Some(b)) => Some(format!("{param} <= {b}")),
-                (None, None) => None,
-            },
+            ParamType::Int {
+                min,
+                max,
+                allowed,
+                odd,
+            } => {
+                if !allowed.is_empty() {
+                    let values: Vec<String> = allowed.iter().map(i64::to_string).collect();
+                    return Some(format!("one of {}", values.join(", ")));
+                }
+                let range = match (min, max) {
+                    (Some(a), Some(b)) => Some(format!("{a} <= {param} <= {b}")),
+                    (Some(a), None) => Some(format!("{param} >= {a}")),
+                    (None, Some(b)) => Some(format!("{param} <= {b}")),
+                    (None, None) => None,
+                };
+                match (range, odd) {
+                    (Some(r), true) => Some(format!("{r}, {param} odd")),
+                    (None, true) => Some(format!("{param} odd")),
+                    (r, false) => r,
+                }
+            }
             ParamType::Float {
                 min,
                 max,
@@ -308,8 +332,12 @@ impl ParamType {
                 *min_exclusive,
                 *max_exclusive,
             )),
-            ParamType::FloatList { min, max } => {
-                Some(describe_float_range("each item", *min, *max, false, false))
+            ParamType::FloatList { min, max, len } => {
+                let items = describe_float_range("each item", *min, *max, false, false);
+                Some(match len {
+                    Some(n) => format!("{n} numbers, {items}"),
+                    None => items,
+                })
             }
             ParamType::Enum(values) => Some(format!(
                 "one of {}",
@@ -393,7 +421,15 @@ impl ParamSpec {
 
     /// An integer in `min..=max`.
     pub fn int(name: &str, min: Option<i64>, max: Option<i64>) -> Self {
-        Self::new(name, ParamType::Int { min, max })
+        Self::new(
+            name,
+            ParamType::Int {
+                min,
+                max,
+                allowed: Vec::new(),
+                odd: false,
+            },
+        )
     }
 
     /// A finite float with inclusive bounds.
@@ -687,11 +723,30 @@ fn json_param_type(out: &mut String, ty: &ParamType) {
     };
     json_str(out, kind);
     match ty {
-        ParamType::Int { min, max } => {
+        ParamType::Int {
+            min,
+            max,
+            allowed,
+            odd,
+        } => {
             out.push_str(",\"min\":");
             json_opt_i64(out, *min);
             out.push_str(",\"max\":");
             json_opt_i64(out, *max);
+            // The 1.2 fields only when used, so a 1.1 schema reads as before.
+            if !allowed.is_empty() {
+                out.push_str(",\"allowed\":[");
+                for (i, v) in allowed.iter().enumerate() {
+                    if i > 0 {
+                        out.push(',');
+                    }
+                    let _ = write!(out, "{v}");
+                }
+                out.push(']');
+            }
+            if *odd {
+                out.push_str(",\"odd\":true");
+            }
         }
         ParamType::Float {
             min,
@@ -708,11 +763,14 @@ fn json_param_type(out: &mut String, ty: &ParamType) {
                 ",\"min_exclusive\":{min_exclusive},\"max_exclusive\":{max_exclusive}"
             );
         }
-        ParamType::FloatList { min, max } => {
+        ParamType::FloatList { min, max, len } => {
             out.push_str(",\"min\":");
             json_opt_f64(out, *min);
             out.push_str(",\"max\":");
             json_opt_f64(out, *max);
+            if let Some(n) = len {
+                let _ = write!(out, ",\"len\":{n}");
+            }
         }
         ParamType::Enum(values) => {
             out.push_str(",\"values\":[");

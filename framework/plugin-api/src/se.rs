@@ -10,6 +10,91 @@ use crate::value::Value;
 /// Largest side of a structuring element (pixels).
 pub const MAX_SE_SIDE: usize = 4095;
 
+/// Why a structuring element was refused. Its `Display` is the message users
+/// see (after ``parameter `se`: ``).
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SeError {
+    /// A side (`width`, `height`, `size`, `matrix width`, ...) is even or zero.
+    EvenSide {
+        /// Which side.
+        what: &'static str,
+        /// The size given.
+        got: usize,
+    },
+    /// A side is larger than [`MAX_SE_SIDE`].
+    TooLarge {
+        /// Which side.
+        what: &'static str,
+        /// The size given.
+        got: usize,
+    },
+    /// A disk radius whose diameter exceeds [`MAX_SE_SIDE`].
+    DiskTooLarge {
+        /// The radius given.
+        radius: usize,
+    },
+    /// The rows of a matrix have different lengths.
+    RaggedMatrix,
+    /// A matrix without a single 1.
+    EmptyMatrix,
+    /// A matrix row that is not a list.
+    RowNotAList,
+    /// A matrix entry other than 0 or 1 (as written).
+    BadEntry(String),
+    /// Text without a `shape:` prefix.
+    NotAShape(String),
+    /// A size that is not a non-negative integer: the token and the whole text.
+    NotANumber {
+        /// The offending token.
+        token: String,
+        /// The whole SE text.
+        text: String,
+    },
+    /// `rect:` without `WxH`.
+    BadRect(String),
+    /// A shape name other than square, rect, cross or disk.
+    UnknownShape(String),
+    /// A value that is neither a string nor a list (its TOML type name).
+    WrongType(&'static str),
+}
+
+impl std::fmt::Display for SeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SeError::EvenSide { what, got } => write!(f, "SE {what} must be odd and at least 1, got {got}"),
+            SeError::TooLarge { what, got } => {
+                write!(f, "SE {what} {got} is too large (at most {MAX_SE_SIDE})")
+            }
+            SeError::DiskTooLarge { radius } => write!(
+                f,
+                "disk radius {radius} is too large (at most {})",
+                MAX_SE_SIDE / 2
+            ),
+            SeError::RaggedMatrix => f.write_str("matrix rows have different lengths"),
+            SeError::EmptyMatrix => f.write_str("matrix has no 1 entry"),
+            SeError::RowNotAList => f.write_str("a matrix SE is a list of rows of 0 and 1"),
+            SeError::BadEntry(cell) => write!(f, "matrix entries must be 0 or 1, found {cell}"),
+            SeError::NotAShape(s) => {
+                write!(f, "\"{s}\" is not an SE: write square:n, rect:WxH, cross:n or disk:r")
+            }
+            SeError::NotANumber { token, text } => {
+                write!(f, "\"{token}\" in \"{text}\" is not a non-negative integer")
+            }
+            SeError::BadRect(s) => write!(f, "\"{s}\": write rect:WxH, e.g. rect:3x7"),
+            SeError::UnknownShape(s) => {
+                write!(f, "unknown SE shape \"{s}\": expected square, rect, cross or disk")
+            }
+            SeError::WrongType(found) => write!(
+                f,
+                "expected a string such as \"square:3\" or a 0/1 matrix, found a {found}"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SeError {}
+
 /// The shape an SE was written as; kernels use it to pick a fast path.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum SeShape {
@@ -46,7 +131,7 @@ pub struct StructuringElement {
 
 impl StructuringElement {
     /// A full rectangle.
-    pub fn rect(width: usize, height: usize) -> Result<Self, String> {
+    pub fn rect(width: usize, height: usize) -> Result<Self, SeError> {
         check_side(width, "width")?;
         check_side(height, "height")?;
         Ok(StructuringElement {
@@ -58,7 +143,7 @@ impl StructuringElement {
     }
 
     /// A plus-shaped SE of size `n`.
-    pub fn cross(n: usize) -> Result<Self, String> {
+    pub fn cross(n: usize) -> Result<Self, SeError> {
         check_side(n, "size")?;
         let c = n / 2;
         let mask = (0..n * n).map(|i| i / n == c || i % n == c).collect();
@@ -71,12 +156,9 @@ impl StructuringElement {
     }
 
     /// The Euclidean disk of radius `r`: offsets with `dx² + dy² ≤ r²`.
-    pub fn disk(r: usize) -> Result<Self, String> {
-        if 2 * r + 1 > MAX_SE_SIDE {
-            return Err(format!(
-                "disk radius {r} is too large (at most {})",
-                MAX_SE_SIDE / 2
-            ));
+    pub fn disk(r: usize) -> Result<Self, SeError> {
+        if r > MAX_SE_SIDE / 2 {
+            return Err(SeError::DiskTooLarge { radius: r });
         }
         let n = 2 * r + 1;
         let r2 = (r * r) as i64;
@@ -97,14 +179,14 @@ impl StructuringElement {
     }
 
     /// An explicit mask, row-major.
-    pub fn from_mask(width: usize, height: usize, mask: Vec<bool>) -> Result<Self, String> {
+    pub fn from_mask(width: usize, height: usize, mask: Vec<bool>) -> Result<Self, SeError> {
         check_side(width, "matrix width")?;
         check_side(height, "matrix height")?;
         if mask.len() != width * height {
-            return Err("matrix rows have different lengths".to_string());
+            return Err(SeError::RaggedMatrix);
         }
         if !mask.iter().any(|&b| b) {
-            return Err("matrix has no 1 entry".to_string());
+            return Err(SeError::EmptyMatrix);
         }
         let shape = if mask.iter().all(|&b| b) {
             SeShape::Rect { width, height }
@@ -120,7 +202,7 @@ impl StructuringElement {
     }
 
     /// Parses the SE text form (`square:3`) or a 0/1 matrix value.
-    pub fn parse(value: &Value) -> Result<Self, String> {
+    pub fn parse(value: &Value) -> Result<Self, SeError> {
         match value {
             Value::Str(s) => Self::parse_str(s),
             Value::List(rows) => {
@@ -128,41 +210,33 @@ impl StructuringElement {
                 let mut width = None;
                 let mut mask = Vec::new();
                 for row in rows {
-                    let row = row
-                        .as_list()
-                        .ok_or_else(|| "a matrix SE is a list of rows of 0 and 1".to_string())?;
+                    let row = row.as_list().ok_or(SeError::RowNotAList)?;
                     match width {
                         None => width = Some(row.len()),
-                        Some(w) if w != row.len() => {
-                            return Err("matrix rows have different lengths".to_string())
-                        }
+                        Some(w) if w != row.len() => return Err(SeError::RaggedMatrix),
                         _ => {}
                     }
                     for cell in row {
                         match cell.as_i64() {
                             Some(0) => mask.push(false),
                             Some(1) => mask.push(true),
-                            _ => return Err(format!("matrix entries must be 0 or 1, found {cell}")),
+                            _ => return Err(SeError::BadEntry(cell.to_string())),
                         }
                     }
                 }
                 Self::from_mask(width.unwrap_or(0), height, mask)
             }
-            other => Err(format!(
-                "expected a string such as \"square:3\" or a 0/1 matrix, found a {}",
-                other.type_name()
-            )),
+            other => Err(SeError::WrongType(other.toml_type_name())),
         }
     }
 
-    fn parse_str(s: &str) -> Result<Self, String> {
-        let (kind, arg) = s
-            .split_once(':')
-            .ok_or_else(|| format!("\"{s}\" is not an SE: write square:n, rect:WxH, cross:n or disk:r"))?;
-        let number = |t: &str| -> Result<usize, String> {
-            t.trim()
-                .parse::<usize>()
-                .map_err(|_| format!("\"{t}\" in \"{s}\" is not a non-negative integer"))
+    fn parse_str(s: &str) -> Result<Self, SeError> {
+        let (kind, arg) = s.split_once(':').ok_or_else(|| SeError::NotAShape(s.to_string()))?;
+        let number = |t: &str| -> Result<usize, SeError> {
+            t.trim().parse::<usize>().map_err(|_| SeError::NotANumber {
+                token: t.to_string(),
+                text: s.to_string(),
+            })
         };
         match kind.trim() {
             "square" => {
@@ -172,14 +246,30 @@ impl StructuringElement {
             "rect" => {
                 let (w, h) = arg
                     .split_once(['x', 'X'])
-                    .ok_or_else(|| format!("\"{s}\": write rect:WxH, e.g. rect:3x7"))?;
+                    .ok_or_else(|| SeError::BadRect(s.to_string()))?;
                 Self::rect(number(w)?, number(h)?)
             }
             "cross" => Self::cross(number(arg)?),
             "disk" => Self::disk(number(arg)?),
-            other => Err(format!(
-                "unknown SE shape \"{other}\": expected square, rect, cross or disk"
-            )),
+            other => Err(SeError::UnknownShape(other.to_string())),
+        }
+    }
+
+    /// The SE as a pipeline writes it: `square:n`, `rect:WxH`, `cross:n`,
+    /// `disk:r`, or the 0/1 matrix; [`StructuringElement::parse`] reads it
+    /// back as the same SE.
+    pub fn to_value(&self) -> Value {
+        match self.shape {
+            SeShape::Rect { width, height } if width == height => Value::Str(format!("square:{width}")),
+            SeShape::Rect { width, height } => Value::Str(format!("rect:{width}x{height}")),
+            SeShape::Cross { n } => Value::Str(format!("cross:{n}")),
+            SeShape::Disk { r } => Value::Str(format!("disk:{r}")),
+            SeShape::Matrix => Value::List(
+                self.mask
+                    .chunks(self.width)
+                    .map(|row| Value::List(row.iter().map(|&b| Value::Int(i64::from(b))).collect()))
+                    .collect(),
+            ),
         }
     }
 
@@ -236,12 +326,12 @@ impl StructuringElement {
     }
 }
 
-fn check_side(n: usize, what: &str) -> Result<(), String> {
+fn check_side(n: usize, what: &'static str) -> Result<(), SeError> {
     if n == 0 || n % 2 == 0 {
-        return Err(format!("SE {what} must be odd and at least 1, got {n}"));
+        return Err(SeError::EvenSide { what, got: n });
     }
     if n > MAX_SE_SIDE {
-        return Err(format!("SE {what} {n} is too large (at most {MAX_SE_SIDE})"));
+        return Err(SeError::TooLarge { what, got: n });
     }
     Ok(())
 }
@@ -251,7 +341,7 @@ mod tests {
     use super::*;
 
     fn se(s: &str) -> Result<StructuringElement, String> {
-        StructuringElement::parse(&Value::Str(s.into()))
+        StructuringElement::parse(&Value::Str(s.into())).map_err(|e| e.to_string())
     }
 
     #[test]
@@ -272,6 +362,14 @@ mod tests {
         assert!(se("blob:3").unwrap_err().contains("unknown SE shape"));
         assert!(se("square").is_err());
         assert!(se("square:99999").unwrap_err().contains("too large"));
+    }
+
+    #[test]
+    fn every_shape_reads_back_from_its_value() {
+        let m = StructuringElement::from_mask(3, 1, vec![true, false, true]).unwrap();
+        for s in [se("square:5").unwrap(), se("rect:3x7").unwrap(), se("cross:5").unwrap(), se("disk:4").unwrap(), m] {
+            assert_eq!(StructuringElement::parse(&s.to_value()).unwrap(), s);
+        }
     }
 
     #[test]

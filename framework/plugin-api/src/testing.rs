@@ -1,16 +1,20 @@
 //! Run an operator in-process, without loading a library: the harness for a
 //! plugin's own unit tests.
 //!
-//! The harness plays the host through the same ABI the real host uses (the
-//! operator's trampoline, a host service table, host-owned buffers), with
-//! one thread and a plain loop for `parallel_for`. Parameters not given take
-//! their schema defaults; they are not range-checked (the real host does
-//! that), so tests can probe an operator's own checks.
+//! The harness plays the host through the same ABI the real host uses: the
+//! operator's own `check` and `run` trampolines, a host service table,
+//! host-owned buffers with padded rows, one thread and a plain loop for
+//! `parallel_for`. Parameters are checked as the host's validator checks
+//! them — each value by [`crate::params::check_value`], then the
+//! operator's own rules through its `check` entry — and those not given
+//! take their defaults, so a test sees exactly the refusals a pipeline
+//! author would.
 
-use crate::abi::{self, status, RawCall, RawImage, RawParam, RawStr, RawValue, Status};
+use crate::abi::{self, status, RawCall, RawCheck, RawImage, RawParam, RawStr, RawValue, Status};
 use crate::image::{Image, OwnedImage};
-use crate::operator::{ErrorKind, OpError, Operator, RunContext};
-use crate::schema::PixelFormat;
+use crate::operator::{self, DynOperator, ErrorKind, OpError, Operator, Target};
+use crate::params;
+use crate::schema::{OpSchema, PixelFormat};
 use crate::value::{self, Value};
 use std::collections::BTreeMap;
 use std::ffi::c_void;
@@ -316,13 +320,68 @@ fn unpack(buf: Buffer) -> OwnedImage {
     }
 }
 
+/// An operator seen through its descriptor's `user` pointer.
+struct Local<'a> {
+    op: &'a dyn DynOperator,
+    schema: OpSchema,
+}
+
+impl Target for Local<'_> {
+    fn op(&self) -> &dyn DynOperator {
+        self.op
+    }
+    fn schema(&self) -> &OpSchema {
+        &self.schema
+    }
+}
+
+unsafe extern "C" fn report(ctx: *mut c_void, _param: RawStr, message: RawStr) {
+    // SAFETY: `ctx` is the `Option<String>` of `check`, alive for the call.
+    let slot = unsafe { &mut *(ctx as *mut Option<String>) };
+    // SAFETY: the plugin passes a valid string.
+    *slot = Some(unsafe { message.to_string_lossy() });
+}
+
+/// Checks and completes the parameters of a call as the host's validator
+/// does: unknown names and invalid values are refused, defaults filled in.
+fn complete_params(schema: &OpSchema, given: &[(&str, Value)]) -> Result<Vec<(String, Value)>, OpError> {
+    for (name, _) in given {
+        if schema.find_param(name).is_none() {
+            return Err(OpError::invalid_param(format!(
+                "`{}` has no parameter `{name}`",
+                schema.name
+            )));
+        }
+    }
+    let mut all = Vec::with_capacity(schema.params.len());
+    for spec in &schema.params {
+        let value = match given.iter().find(|(n, _)| *n == spec.name) {
+            Some((_, v)) => params::check_value(spec, v)?,
+            None => match &spec.default {
+                Some(d) => d.clone(),
+                None => return Err(params::ParamError::new(spec, params::Violation::Missing).into()),
+            },
+        };
+        all.push((spec.name.clone(), value));
+    }
+    Ok(all)
+}
+
 /// Runs `op` once on the given inputs (by port) and parameters (by name).
-pub fn run(
-    op: &dyn Operator,
+///
+/// Parameters go through the host's checks first (see the module docs): an
+/// invalid value comes back as an [`ErrorKind::InvalidParam`] error with
+/// the message `mmpipe validate` would print, and the operator does not run.
+pub fn run<O: Operator>(
+    op: &O,
     inputs: &[(&str, TestInput)],
     params: &[(&str, Value)],
 ) -> Result<TestOutputs, OpError> {
-    let schema = op.schema();
+    let target = Local {
+        op,
+        schema: operator::schema_of(op),
+    };
+    let schema = &target.schema;
     for (port, _) in inputs {
         if schema.input_index(port).is_none() {
             return Err(OpError::internal(format!(
@@ -331,25 +390,7 @@ pub fn run(
             )));
         }
     }
-    let mut all_params: Vec<(String, Value)> = Vec::new();
-    for spec in &schema.params {
-        let value = params
-            .iter()
-            .find(|(n, _)| *n == spec.name)
-            .map(|(_, v)| v.clone())
-            .or_else(|| spec.default.clone());
-        if let Some(v) = value {
-            all_params.push((spec.name.clone(), v));
-        }
-    }
-    for (name, _) in params {
-        if schema.find_param(name).is_none() {
-            return Err(OpError::invalid_param(format!(
-                "`{}` has no parameter `{name}`",
-                schema.name
-            )));
-        }
-    }
+    let all_params = complete_params(schema, params)?;
     let encoded: Vec<_> = all_params.iter().map(|(_, v)| value::encode(v)).collect();
     let raw_params: Vec<RawParam> = all_params
         .iter()
@@ -384,6 +425,36 @@ pub fn run(
             },
         )
         .collect();
+    let user = &target as *const Local<'_> as *const c_void;
+
+    // The validator's question first: does the operator accept these
+    // parameters with these inputs connected?
+    let connected: Vec<u8> = raw_inputs
+        .iter()
+        .map(|v| u8::from(v.kind != abi::value_kind::NONE))
+        .collect();
+    let mut refusal: Option<String> = None;
+    let check = RawCheck {
+        struct_size: abi::CHECK_SIZE,
+        n_params: raw_params.len() as u32,
+        n_inputs: connected.len() as u32,
+        reserved0: 0,
+        params: raw_params.as_ptr(),
+        connected: connected.as_ptr(),
+        ctx: &mut refusal as *mut Option<String> as *mut c_void,
+        report,
+        reserved: [0; 4],
+    };
+    // SAFETY: `user` is `target`, and `check` with everything it points to
+    // lives until this returns.
+    let code = unsafe { operator::check_trampoline::<Local<'_>>(user, &check) };
+    if code != status::OK {
+        return Err(OpError::new(
+            ErrorKind::from_status(code),
+            refusal.unwrap_or_else(|| "the operator refused its parameters".to_string()),
+        ));
+    }
+
     let mut ctx = Ctx::default();
     let call = RawCall {
         struct_size: abi::CALL_SIZE,
@@ -397,20 +468,13 @@ pub fn run(
         ctx: &mut ctx as *mut Ctx as *mut c_void,
         reserved: [0; 4],
     };
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        // SAFETY: `call` and everything it points to live until this returns.
-        let rc = unsafe { RunContext::from_raw(&call, &schema) }?;
-        op.run(&rc)
-    }));
-    match outcome {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => return Err(e),
-        Err(payload) => {
-            return Err(OpError::new(
-                ErrorKind::Panic,
-                crate::operator::panic_message(&*payload),
-            ));
-        }
+    // SAFETY: as above, for `call`.
+    let code = unsafe { operator::run_trampoline::<Local<'_>>(user, &call) };
+    if code != status::OK {
+        return Err(OpError::new(
+            ErrorKind::from_status(code),
+            ctx.error.take().unwrap_or_else(|| "the operator failed without a message".to_string()),
+        ));
     }
     let mut out = TestOutputs {
         files: std::mem::take(&mut ctx.files),
@@ -430,7 +494,7 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{OpSchema, PortSpec};
+    use crate::PortSpec;
 
     /// Writes only the first pixel of its output.
     struct Lazy {
@@ -438,11 +502,13 @@ mod tests {
     }
 
     impl Operator for Lazy {
+        type Params = ();
+
         fn schema(&self) -> OpSchema {
             OpSchema::new("lazy", "writes one pixel").output(PortSpec::image("image", &[PixelFormat::Gray8]))
         }
 
-        fn run(&self, ctx: &crate::RunContext<'_>) -> Result<(), OpError> {
+        fn run(&self, ctx: &crate::RunContext<'_>, _: &()) -> Result<(), OpError> {
             let mut out = if self.overwrite {
                 ctx.alloc_for_overwrite::<u8>("image", 3, 2)?
             } else {

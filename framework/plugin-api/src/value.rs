@@ -92,6 +92,19 @@ impl Value {
         }
     }
 
+    /// The value's type as TOML names it (`boolean`, `integer`, `float`,
+    /// `string`, `array`, `table`): what a pipeline author wrote.
+    pub fn toml_type_name(&self) -> &'static str {
+        match self {
+            Value::Bool(_) => "boolean",
+            Value::Int(_) => "integer",
+            Value::Float(_) => "float",
+            Value::Str(_) => "string",
+            Value::List(_) => "array",
+            Value::Table(_) => "table",
+        }
+    }
+
     /// The value as JSON text.
     pub fn to_json(&self) -> String {
         let mut out = String::new();
