@@ -33,7 +33,8 @@ fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
             lines[0].contains("file:") && lines[0].ends_with(&lib),
             "{plugin}: {lines:?}"
         );
-        assert!(lines[1].contains("ABI:        1.1"), "{plugin}: {lines:?}");
+        let abi = format!("ABI:        1.{}", mmpipe_plugin_api::abi::ABI_MINOR);
+        assert!(lines[1].contains(&abi), "{plugin}: {lines:?}");
         assert!(lines[2].ends_with(ops), "{plugin}: {lines:?}");
     }
 }
@@ -337,11 +338,14 @@ fn json_output_for_scripts() {
     let (code, out, _) = run(mmpipe().args(["plugins", "--json"]));
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert!(v["plugins"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|p| p["name"] == "morphology" && p["abi"] == "1.1"));
+    assert!(
+        v["plugins"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["name"] == "morphology"
+                && p["abi"] == format!("1.{}", mmpipe_plugin_api::abi::ABI_MINOR))
+    );
 
     let (code, out, _) = run(mmpipe().args(["inspect", "erode", "--json"]));
     assert_eq!(code, 0);

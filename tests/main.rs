@@ -11,6 +11,7 @@ mod diagnostics;
 mod evaluate;
 mod fixtures;
 mod frames;
+mod guide;
 mod hostile;
 mod landmap;
 mod limits;

@@ -57,3 +57,43 @@ fn issue_7_mgt_flow_is_bit_identical_across_thread_counts() {
     assert_eq!(outputs[0], outputs[1]);
     assert_eq!(outputs[0], outputs[2]);
 }
+
+/// Issue 14: `validate` refuses what `run` would refuse. `boundary` takes a
+/// connectivity of 4 or 8; 6 used to pass validation (the schema said 4 to
+/// 8) and fail only when the pipeline ran.
+#[test]
+fn issue_14_validate_refuses_a_connectivity_of_6() {
+    let (code, _, err) = run(mmpipe().args([
+        "validate",
+        "pipelines/mgt.toml",
+        "--set",
+        "ideal_edges.connectivity=6",
+    ]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("parameter `connectivity` cannot be 6"), "{err}");
+    assert!(err.contains("one of 4, 8"), "{err}");
+    assert!(err.contains("[--set:1:"), "points into the command line:\n{err}");
+}
+
+/// Issue 14: a rule an operator states between its parameters (here: a
+/// clearance needs the land map, which the node does not connect) refuses
+/// the pipeline at validation, pointing at the parameter.
+#[test]
+fn issue_14_a_rule_between_parameters_refuses_the_pipeline_before_it_runs() {
+    let dir = temp_dir("issue-14-rule");
+    std::fs::write(
+        dir.join("m.pgm"),
+        b"P5\n3 3\n255\n\xff\xff\xff\xff\xff\xff\xff\xff\xff",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("p.toml"),
+        "[nodes.map]\nop = \"load\"\npath = \"m.pgm\"\n\n[nodes.plan]\nop = \"astar\"\ninputs = { map = \"map\" }\n\
+         start = [0, 0]\ngoal = [2, 2]\nclearance = 3\n",
+    )
+    .unwrap();
+    let (code, _, err) = run(mmpipe().arg("validate").arg(dir.join("p.toml")));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("landmap"), "names the missing input:\n{err}");
+    assert!(err.contains("p.toml:10:13"), "points at `clearance`:\n{err}");
+}

@@ -128,16 +128,17 @@ enum Command {
     },
     /// Print the reference of every loaded operator as Markdown.
     Docs,
-    /// Create a new plugin crate (builds, has a test, loads).
+    /// Create a new plugin crate: the crate of docs/plugin-guide.md, named NAME.
     NewPlugin {
-        /// Crate and operator name.
+        /// Crate name (the operator is named after it, `-` becoming `_`).
         name: String,
         /// Folder to create it in.
         #[arg(long, default_value = ".")]
         dir: PathBuf,
-        /// Path of the mmpipe-plugin-api crate to depend on.
+        /// The mmpipe checkout whose crates it depends on (default: the one
+        /// this binary was built from).
         #[arg(long, value_name = "PATH")]
-        api: Option<PathBuf>,
+        mmpipe: Option<PathBuf>,
     },
 }
 
@@ -475,13 +476,14 @@ fn main() -> ExitCode {
             );
             ExitCode::SUCCESS
         }
-        Command::NewPlugin { name, dir, api } => {
-            let api = api.clone().unwrap_or_else(scaffold::default_api_path);
-            match scaffold::new_plugin(name, dir, &api) {
+        Command::NewPlugin { name, dir, mmpipe } => {
+            let checkout = mmpipe.clone().unwrap_or_else(scaffold::default_checkout);
+            match scaffold::new_plugin(name, dir, &checkout) {
                 Ok(root) => {
                     println!("created {}", report::display_path(&root));
                     println!(
-                        "next: cd {} && cargo test && cargo build --release",
+                        "next: cd {} && INSTA_UPDATE=always cargo test && cargo build --release \
+                         (docs/plugin-guide.md walks through it)",
                         report::display_path(&root)
                     );
                     ExitCode::SUCCESS

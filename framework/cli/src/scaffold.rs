@@ -1,12 +1,57 @@
-//! `mmpipe new-plugin NAME`: a plugin crate that builds, has a test, and
-//! loads — the starting point docs/plugin-guide.md walks through.
+//! `mmpipe new-plugin NAME`: the crate of docs/plugin-guide.md, named NAME.
+//!
+//! The scaffold has no template of its own: it is the guide. Every code
+//! block of the guide whose info string names a file (```` ```rust src/lib.rs ````)
+//! is one file of the crate, and the scaffold writes those blocks with the
+//! guide's names (`toggle-contrast`, `toggle_contrast`, `ToggleContrast`)
+//! replaced by NAME's and the guide's `../mmpipe` paths by the checkout's.
+//! So the guide and the scaffold cannot drift apart, and the test that
+//! follows the guide word for word tests both.
 
 use std::path::{Path, PathBuf};
 
-/// The plugin API crate this binary was built with, for the new crate's
-/// path dependency (the API is not published to a registry).
-pub fn default_api_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("framework/plugin-api")
+/// The plugin guide, whose file blocks are the scaffold.
+const GUIDE: &str = include_str!("../../../docs/plugin-guide.md");
+
+/// The guide's crate name, operator name and type name.
+const GUIDE_NAMES: [&str; 3] = ["toggle-contrast", "toggle_contrast", "ToggleContrast"];
+
+/// The mmpipe checkout this binary was built from, which the new crate's
+/// path dependencies point into (the crates are not published to a
+/// registry).
+pub fn default_checkout() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The files of a markdown text: `(path, contents)` of every fenced block
+/// whose info string has a second word, the path (```` ```toml Cargo.toml ````).
+pub fn file_blocks(markdown: &str) -> Vec<(String, String)> {
+    let mut files = Vec::new();
+    let mut open: Option<(String, String)> = None;
+    for line in markdown.lines() {
+        match &mut open {
+            None => {
+                if let Some(info) = line.strip_prefix("```") {
+                    let mut words = info.split_whitespace();
+                    if let (Some(_lang), Some(path)) = (words.next(), words.next()) {
+                        if path.contains(['/', '.']) {
+                            open = Some((path.to_string(), String::new()));
+                        }
+                    }
+                }
+            }
+            Some((path, text)) => {
+                if line == "```" {
+                    files.push((std::mem::take(path), std::mem::take(text)));
+                    open = None;
+                } else {
+                    text.push_str(line);
+                    text.push('\n');
+                }
+            }
+        }
+    }
+    files
 }
 
 fn check_name(name: &str) -> Result<(), String> {
@@ -18,17 +63,14 @@ fn check_name(name: &str) -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err(format!("`{name}` is not a plugin name: use lowercase letters, digits, `_` and `-`, starting with a letter"))
+        Err(format!(
+            "`{name}` is not a plugin name: use lowercase letters, digits, `_` and `-`, starting with a letter"
+        ))
     }
 }
 
-/// Writes the crate `dir/NAME` (refusing to overwrite anything).
-pub fn new_plugin(name: &str, dir: &Path, api: &Path) -> Result<PathBuf, String> {
-    check_name(name)?;
-    let root = dir.join(name);
-    if root.exists() {
-        return Err(format!("{} already exists", root.display()));
-    }
+/// NAME as a crate name, an operator name and a type name.
+fn names(name: &str) -> [String; 3] {
     let op = name.replace('-', "_");
     let type_name: String = op
         .split('_')
@@ -39,92 +81,80 @@ pub fn new_plugin(name: &str, dir: &Path, api: &Path) -> Result<PathBuf, String>
                 .unwrap_or_default()
         })
         .collect();
-    let api = api.canonicalize().unwrap_or_else(|_| api.to_path_buf());
-    let cargo = format!(
-        r#"[package]
-name = "{name}"
-version = "0.1.0"
-edition = "2021"
-publish = false
+    [name.to_string(), op, type_name]
+}
 
-# A standalone crate, not part of any workspace.
-[workspace]
+/// The guide's crate for NAME, depending on the checkout at `mmpipe`:
+/// `(path, contents)` of every file.
+pub fn plugin_files(name: &str, mmpipe: &Path) -> Vec<(String, String)> {
+    let names = names(name);
+    let rename = |text: &str| {
+        GUIDE_NAMES
+            .iter()
+            .zip(&names)
+            .fold(text.to_string(), |t, (from, to)| t.replace(from, to))
+    };
+    let checkout = format!("\"{}/", mmpipe.display());
+    file_blocks(GUIDE)
+        .into_iter()
+        .map(|(path, text)| (rename(&path), rename(&text).replace("\"../mmpipe/", &checkout)))
+        .collect()
+}
 
-[lib]
-# cdylib: the library mmpipe loads; rlib: for the unit tests.
-crate-type = ["cdylib", "rlib"]
-
-[dependencies]
-mmpipe-plugin-api = {{ path = {api:?} }}
-"#,
-        api = api.display().to_string()
-    );
-    let lib = format!(
-        r#"//! The `{op}` operator: an mmpipe plugin.
-//!
-//! Build with `cargo build --release`, then
-//! `mmpipe --plugin-dir target/release inspect {op}`.
-
-use mmpipe_plugin_api::{{AnyImage, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext}};
-
-/// Inverts an 8-bit image and adds an offset, saturating: replace with your own kernel.
-pub struct {type_name};
-
-impl Operator for {type_name} {{
-    fn schema(&self) -> OpSchema {{
-        OpSchema::new("{op}", "Inverts an 8-bit image, plus an offset")
-            .description("out = clamp(255 - in + offset, 0, 255), pixel by pixel.")
-            .input(PortSpec::image("image", &[PixelFormat::Gray8]).doc("The input image."))
-            .output(PortSpec::image("image", &[PixelFormat::Gray8]).doc("The result."))
-            .param(ParamSpec::int("offset", Some(-255), Some(255)).default(0).unit("grey level").doc("Added after inverting."))
-    }}
-
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {{
-        let AnyImage::Gray8(src) = ctx.image("image")? else {{
-            return Err(OpError::unsupported_format("image", ctx.image("image")?.format()));
-        }};
-        let offset = ctx.i64("offset")?;
-        let mut out = ctx.alloc::<u8>("image", src.width(), src.height())?;
-        out.par_rows(ctx, |y, row| {{
-            for (o, &p) in row.iter_mut().zip(src.row(y)) {{
-                *o = (255 - i64::from(p) + offset).clamp(0, 255) as u8;
-            }}
-        }})
-    }}
-}}
-
-mmpipe_plugin_api::export_plugin! {{
-    name: "{name}",
-    version: env!("CARGO_PKG_VERSION"),
-    operators: [{type_name}],
-}}
-
-#[cfg(test)]
-mod tests {{
-    use super::*;
-    use mmpipe_plugin_api::{{testing, Image, Value}};
-
-    #[test]
-    fn inverts_and_offsets() {{
-        let input = Image::<u8>::from_vec(3, 1, vec![0, 100, 255]);
-        let out = testing::run(&{type_name}, &[("image", input.into())], &[("offset", Value::Int(10))]).unwrap();
-        assert_eq!(out.image("image").as_gray8().unwrap().pixels(), &[255, 165, 10]);
-    }}
-}}
-"#
-    );
-    let readme = format!(
-        "# {name}\n\nAn mmpipe operator plugin (`{op}`).\n\n```sh\ncargo test\ncargo build --release\nmmpipe --plugin-dir target/release inspect {op}\nmmpipe --plugin-dir target/release apply {op} --in in.png --param offset=10 --out out.png\n```\n"
-    );
-    std::fs::create_dir_all(root.join("src"))
-        .map_err(|e| format!("cannot create {}: {e}", root.display()))?;
-    for (path, text) in [
-        ("Cargo.toml", cargo),
-        ("src/lib.rs", lib),
-        ("README.md", readme),
-        (".gitignore", "/target\n".to_string()),
-    ] {
-        std::fs::write(root.join(path), text).map_err(|e| format!("cannot write {path}: {e}"))?;
+/// Writes the crate `dir/NAME` (refusing to overwrite anything).
+pub fn new_plugin(name: &str, dir: &Path, mmpipe: &Path) -> Result<PathBuf, String> {
+    check_name(name)?;
+    let root = dir.join(name);
+    if root.exists() {
+        return Err(format!("{} already exists", root.display()));
+    }
+    let mmpipe = mmpipe.canonicalize().unwrap_or_else(|_| mmpipe.to_path_buf());
+    for (path, text) in plugin_files(name, &mmpipe) {
+        let file = root.join(&path);
+        if let Some(parent) = file.parent() {
+            std::fs::create_dir_all(parent)
+                .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+        }
+        std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
     }
     Ok(root)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_guide_holds_a_whole_crate() {
+        let files: Vec<String> = file_blocks(GUIDE).into_iter().map(|(p, _)| p).collect();
+        for expected in [
+            "Cargo.toml",
+            "src/lib.rs",
+            "pipelines/toggle-contrast.toml",
+            "tests/pipelines.rs",
+        ] {
+            assert!(files.iter().any(|f| f == expected), "{expected} in {files:?}");
+        }
+    }
+
+    #[test]
+    fn the_scaffold_is_the_guide_renamed() {
+        let files = plugin_files("edge-boost", Path::new("/src/mmpipe"));
+        let all: String = files.iter().map(|(p, t)| format!("{p}\n{t}")).collect();
+        assert!(all.contains("pipelines/edge-boost.toml"));
+        assert!(all.contains("pub struct EdgeBoost;"));
+        assert!(all.contains("\"edge_boost\""));
+        assert!(all.contains("path = \"/src/mmpipe/framework/plugin-api\""));
+        for old in GUIDE_NAMES {
+            assert!(!all.contains(old), "`{old}` left in the scaffold");
+        }
+        assert!(!all.contains("../mmpipe"));
+    }
+
+    #[test]
+    fn names_follow_rust_conventions() {
+        assert_eq!(names("my-op_2"), ["my-op_2", "my_op_2", "MyOp2"]);
+        assert!(check_name("Bad").is_err());
+        assert!(check_name("9lives").is_err());
+    }
 }

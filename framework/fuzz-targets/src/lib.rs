@@ -124,9 +124,17 @@ pub fn readers(registry: &Registry, data: &[u8]) {
     let text = format!("[nodes.read]\nop = \"{op}\"\npath = \"{file}\"\n{params}");
     let checked = load_text("readers.toml", &text, &dir, &LoadOptions::default(), registry);
     let Some(graph) = checked.graph else {
-        // The file exists, so only a reader's own parameters can be refused.
+        // The file exists, so only a reader's own parameters can be refused:
+        // `scenario` reads its file while validating, and refuses an index
+        // past its problems.
+        let index_refused = op == "scenario"
+            && checked
+                .problems
+                .iter()
+                .all(|p| p.code == "mmpipe::invalid_param" && p.message.starts_with("parameter `index`"));
         let rendered = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);
-        panic!("the reader pipeline was refused:\n{rendered}");
+        assert!(index_refused, "the reader pipeline was refused:\n{rendered}");
+        return;
     };
     expect_no_bug(runtime().run(&graph));
 }
@@ -135,12 +143,20 @@ fn write(path: &Path, bytes: &[u8]) {
     std::fs::write(path, bytes).expect("write into the scratch folder");
 }
 
-/// Fails on the outcomes that are always bugs.
+/// Fails on the outcomes that are always bugs: a panic, an internal error,
+/// and an operator refusing a parameter the validator accepted (validation
+/// runs the operator's own parameter check, so that is a contradiction).
 fn expect_no_bug(result: Result<RunOutput, Vec<RunError>>) {
     if let Err(errors) = result {
         for e in errors {
             if let RunError::Node { kind, .. } = &e {
-                assert!(!matches!(kind, ErrorKind::Panic | ErrorKind::Internal), "{e}");
+                assert!(
+                    !matches!(
+                        kind,
+                        ErrorKind::Panic | ErrorKind::Internal | ErrorKind::InvalidParam
+                    ),
+                    "{e}"
+                );
             }
         }
     }
@@ -173,6 +189,16 @@ fn operators_inner(registry: &Registry, u: &mut Unstructured<'_>) -> ArbResult<(
         .collect();
     names.sort_unstable();
     let name = *u.choose(&names)?;
+    call_operator(registry, name, u)
+}
+
+/// The `operators` target for one operator, chosen by the caller (see
+/// [`callable`]): a property test runs it for every operator in turn.
+pub fn operator(registry: &Registry, name: &str, data: &[u8]) {
+    let _ = call_operator(registry, name, &mut Unstructured::new(data));
+}
+
+fn call_operator(registry: &Registry, name: &str, u: &mut Unstructured<'_>) -> ArbResult<()> {
     let schema = &registry.providers(name)[0].schema;
     let dir = scratch();
     let (w, h) = (u.int_in_range(1..=40usize)?, u.int_in_range(1..=40usize)?);
@@ -257,7 +283,18 @@ fn npy(u: &mut Unstructured<'_>, format: PixelFormat, w: usize, h: usize) -> Arb
 fn literal(u: &mut Unstructured<'_>, ty: &ParamType, w: usize, h: usize) -> ArbResult<String> {
     Ok(match ty {
         ParamType::Bool => u.arbitrary::<bool>()?.to_string(),
-        ParamType::Int { min, max } => int_near(u, *min, *max)?.to_string(),
+        ParamType::Int { allowed, .. } if !allowed.is_empty() && !u.ratio(1, 8)? => {
+            u.choose(allowed)?.to_string()
+        }
+        ParamType::Int { min, max, odd, .. } => {
+            let n = int_near(u, *min, *max)?;
+            // Mostly odd where only odd values are allowed.
+            if *odd && n % 2 == 0 && !u.ratio(1, 8)? {
+                n.saturating_add(1).to_string()
+            } else {
+                n.to_string()
+            }
+        }
         ParamType::Float { min, max, .. } => float_literal(float_near(u, *min, *max)?),
         ParamType::Str => toml_string(&u.arbitrary::<String>()?),
         ParamType::Enum(values) => {
@@ -273,8 +310,11 @@ fn literal(u: &mut Unstructured<'_>, ty: &ParamType, w: usize, h: usize) -> ArbR
             let y = u.int_in_range(-2..=h as i64 + 1)?;
             format!("[{x}, {y}]")
         }
-        ParamType::FloatList { min, max } => {
-            let n = u.int_in_range(0..=4)?;
+        ParamType::FloatList { min, max, len } => {
+            let n = match len {
+                Some(n) if !u.ratio(1, 8)? => *n,
+                _ => u.int_in_range(0..=4)?,
+            };
             let items: ArbResult<Vec<String>> = (0..n)
                 .map(|_| float_near(u, *min, *max).map(float_literal))
                 .collect();

@@ -193,6 +193,29 @@ fn the_operators_target_survives_its_seeds_regressions_and_mutations() {
     smoke(operators, &seeds, 300, 3);
 }
 
+/// Issue 14: `mmpipe validate` refuses every parameter value that `run`
+/// would refuse. For every operator the fuzzer can call, random parameter
+/// sets (mostly near the declared bounds, some outside them) go through the
+/// validator; whenever it accepts, the run must not fail with an
+/// invalid-parameter error (the target turns that into a panic).
+#[test]
+fn issue_14_validate_refuses_every_parameter_value_run_would_refuse() {
+    let registry = registry();
+    let mut names: Vec<&str> = registry
+        .op_names()
+        .filter(|n| callable(&registry.providers(n)[0].schema))
+        .collect();
+    names.sort_unstable();
+    assert!(names.len() >= 20, "most operators are callable: {names:?}");
+    let mut rng = Mix(14);
+    for name in names {
+        for _ in 0..48 {
+            let data: Vec<u8> = (0..256).map(|_| rng.next() as u8).collect();
+            crate::operator(registry, name, &data);
+        }
+    }
+}
+
 /// Replays one input file (`MMPIPE_FUZZ_REPLAY=target:path`), for looking
 /// into a finding with `MMPIPE_FUZZ_SHOW=1`; without the variable it checks
 /// that the replay plumbing finds every target by name.

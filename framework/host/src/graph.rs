@@ -314,6 +314,7 @@ mod tests {
                 schema,
                 plugin: 0,
                 run: never_run,
+                check: None,
                 user: std::ptr::null(),
             },
             params: Vec::new(),

@@ -15,6 +15,7 @@
 #![deny(missing_docs)]
 
 pub mod atomic;
+pub mod catalogue;
 pub mod data;
 pub mod diagnostic;
 pub mod document;

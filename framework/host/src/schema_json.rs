@@ -99,6 +99,15 @@ fn parse_param(json: &Json) -> Result<ParamSpec, String> {
         "int" => ParamType::Int {
             min: field(ty_json, "min").and_then(Json::as_i64),
             max: field(ty_json, "max").and_then(Json::as_i64),
+            // Since ABI 1.2; absent from older schemas.
+            allowed: match field(ty_json, "allowed") {
+                None => Vec::new(),
+                Some(list) => list
+                    .as_array()
+                    .and_then(|items| items.iter().map(Json::as_i64).collect::<Option<Vec<_>>>())
+                    .ok_or_else(|| format!("`{name}`: `allowed` is not a list of integers"))?,
+            },
+            odd: field(ty_json, "odd").and_then(Json::as_bool).unwrap_or(false),
         },
         "float" => ParamType::Float {
             min: opt_f64(ty_json, "min"),
@@ -128,6 +137,7 @@ fn parse_param(json: &Json) -> Result<ParamSpec, String> {
         "float_list" => ParamType::FloatList {
             min: opt_f64(ty_json, "min"),
             max: opt_f64(ty_json, "max"),
+            len: field(ty_json, "len").and_then(Json::as_u64).map(|n| n as usize),
         },
         "input_path" => ParamType::InputPath,
         "output_path" => ParamType::OutputPath,
@@ -220,6 +230,24 @@ mod tests {
                     .doc("width"),
             )
             .param(ParamSpec::int("n", Some(1), None).default(3))
+            .param(ParamSpec::new(
+                "connectivity",
+                ParamType::Int {
+                    min: Some(4),
+                    max: Some(8),
+                    allowed: vec![4, 8],
+                    odd: false,
+                },
+            ))
+            .param(ParamSpec::new(
+                "size",
+                ParamType::Int {
+                    min: Some(1),
+                    max: None,
+                    allowed: Vec::new(),
+                    odd: true,
+                },
+            ))
             .param(ParamSpec::enumeration("border", &["a", "b"]).default("a"))
             .param(ParamSpec::structuring_element("se").default("square:3"))
             .param(ParamSpec::new("path", ParamType::InputPath))
@@ -228,6 +256,7 @@ mod tests {
                 ParamType::FloatList {
                     min: Some(0.0),
                     max: Some(1.0),
+                    len: Some(8),
                 },
             ))
             .param(ParamSpec::new(

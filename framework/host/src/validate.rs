@@ -13,7 +13,8 @@ use crate::diagnostic::{did_you_mean, Problem, SourceId, Sources, Span};
 use crate::document::{self, Document, NodeDecl, PortSel, SKind, SValue};
 use crate::graph::{Edge, Goal, Graph, Node, Sweep, SweepColumn};
 use crate::loader::Registry;
-use mmpipe_plugin_api::{ParamSpec, ParamType, PixelFormat, PortKind, StructuringElement, Value};
+use mmpipe_plugin_api::params::Location;
+use mmpipe_plugin_api::{ParamError, ParamSpec, ParamType, PixelFormat, PortKind, Value, Violation};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -406,6 +407,10 @@ impl Checker<'_> {
             let params = self.check_params(decl, op);
             let inputs = self.check_inputs(decl, op, &bound);
             if let (Some(params), Some(inputs)) = (params, inputs) {
+                let connected: Vec<bool> = inputs.iter().map(Option::is_some).collect();
+                if !self.check_operator_rules(decl, op, &params, &connected, None) {
+                    continue;
+                }
                 self.nodes.push(Node {
                     id: decl.id.clone(),
                     span: decl.id_span,
@@ -544,6 +549,8 @@ impl Checker<'_> {
         };
         let mut values = Vec::with_capacity(written.len());
         let mut param_values = Vec::with_capacity(written.len());
+        // The node as built, when it was, to ask its operator about each trial.
+        let built = complete.then(|| self.nodes[node_index].clone());
         for item in &written {
             let full = match variant {
                 Some(v) => SValue {
@@ -560,6 +567,23 @@ impl Checker<'_> {
             };
             match (self.check_value(&spec, &full), to_value(item)) {
                 (Ok(pv), Ok(v)) => {
+                    if let Some(node) = &built {
+                        let mut trial = node.params.clone();
+                        if let Some(slot) = trial.iter_mut().find(|(n, _)| *n == spec.name) {
+                            slot.1 = pv.clone();
+                        }
+                        let connected: Vec<bool> = node.inputs.iter().map(Option::is_some).collect();
+                        let decl = &self.doc.nodes[node_index];
+                        if !self.check_operator_rules(
+                            decl,
+                            &node.op,
+                            &trial,
+                            &connected,
+                            Some((&spec.name, item.span)),
+                        ) {
+                            ok = false;
+                        }
+                    }
                     param_values.push(pv);
                     values.push(v);
                 }
@@ -901,22 +925,37 @@ impl Checker<'_> {
                 *span,
                 "no loaded plugin provides this operator",
             );
+            let dirs: Vec<String> = self
+                .registry
+                .searched
+                .iter()
+                .map(|d| d.display().to_string())
+                .collect();
+            let searched = if dirs.is_empty() {
+                "no plugin folders were searched".to_string()
+            } else {
+                format!("plugins were searched in: {}", dirs.join(", "))
+            };
             p = if self.registry.ops.is_empty() {
-                let dirs: Vec<String> = self
-                    .registry
-                    .searched
-                    .iter()
-                    .map(|d| d.display().to_string())
-                    .collect();
                 p.with_help(format!(
                     "no plugins were found; searched: {}. Put plugin libraries in one of these, or pass --plugin-dir / set MMPIPE_PLUGIN_PATH",
                     dirs.join(", ")
+                ))
+            } else if let Some(shipped) = crate::catalogue::shipped_provider(name) {
+                p.with_help(format!(
+                    "`{name}` comes with mmpipe's `{}` plugin ({}, built by the crate {}), which is not loaded; \
+                     {searched}. Pass its folder with --plugin-dir or MMPIPE_PLUGIN_PATH \
+                     (in a plugin crate's tests: add {} to [dev-dependencies])",
+                    shipped.name,
+                    crate::catalogue::library_file(shipped.crate_name),
+                    shipped.crate_name,
+                    shipped.crate_name
                 ))
             } else if let Some(s) = did_you_mean(name, self.registry.op_names()) {
                 p.with_help(format!("did you mean `{s}`?"))
             } else {
                 p.with_help(format!(
-                    "available operators: {}",
+                    "available operators: {}; {searched} (add folders with --plugin-dir or MMPIPE_PLUGIN_PATH)",
                     self.registry.op_names().collect::<Vec<_>>().join(", ")
                 ))
             };
@@ -1058,160 +1097,15 @@ impl Checker<'_> {
         ok.then_some(ordered)
     }
 
+    /// Checks a value with the plugin API's own check (the one the operator
+    /// runs), then, for paths, against the file system.
     fn check_value(&self, spec: &ParamSpec, v: &SValue) -> Result<Value, Problem> {
-        let name = &spec.name;
-        let type_error = |expected: &str| {
-            let mut p = Problem::error(
-                "mmpipe::wrong_type",
-                format!("parameter `{name}` must be {expected}, found a {}", v.type_name()),
-                v.span,
-                format!("expected {expected}"),
-            );
-            if let Some(c) = spec.ty.describe_constraint(name) {
-                p = p.with_help(format!("allowed: {c}"));
-            }
-            p
-        };
-        let range_error = |shown: String| {
-            let constraint = spec.ty.describe_constraint(name).unwrap_or_default();
-            Problem::error(
-                "mmpipe::out_of_range",
-                format!("parameter `{name}` = {shown} is out of range"),
-                v.span,
-                format!("allowed: {constraint}"),
-            )
-            .with_help(format!("`{name}` must satisfy {constraint}"))
-        };
-        match &spec.ty {
-            ParamType::Bool => match v.kind {
-                SKind::Bool(b) => Ok(Value::Bool(b)),
-                _ => Err(type_error("a boolean")),
-            },
-            ParamType::Int { min, max } => match v.kind {
-                SKind::Int(i) => {
-                    if min.is_some_and(|m| i < m) || max.is_some_and(|m| i > m) {
-                        Err(range_error(i.to_string()))
-                    } else {
-                        Ok(Value::Int(i))
-                    }
-                }
-                _ => Err(type_error("an integer")),
-            },
-            ParamType::Float {
-                min,
-                max,
-                min_exclusive,
-                max_exclusive,
-            } => {
-                let x = match v.kind {
-                    SKind::Int(i) => i as f64,
-                    SKind::Float(f) => f,
-                    _ => return Err(type_error("a number")),
-                };
-                if !x.is_finite() {
-                    return Err(Problem::error(
-                        "mmpipe::not_finite",
-                        format!("parameter `{name}` must be a finite number, found {x}"),
-                        v.span,
-                        "not finite",
-                    ));
-                }
-                let below = min.is_some_and(|m| if *min_exclusive { x <= m } else { x < m });
-                let above = max.is_some_and(|m| if *max_exclusive { x >= m } else { x > m });
-                if below || above {
-                    Err(range_error(mmpipe_plugin_api::schema::format_float(x)))
-                } else {
-                    Ok(Value::Float(x))
-                }
-            }
-            ParamType::Str => v
-                .as_str()
-                .map(|s| Value::Str(s.to_string()))
-                .ok_or_else(|| type_error("a string")),
-            ParamType::Enum(values) => {
-                // A bare `true` or `3` names the enum value "true" or "3"
-                // (command-line values are read as TOML first).
-                let literal = match &v.kind {
-                    SKind::Bool(b) => Some(b.to_string()),
-                    SKind::Int(i) => Some(i.to_string()),
-                    _ => None,
-                };
-                let s = match (&literal, v.as_str()) {
-                    (_, Some(s)) => s,
-                    (Some(l), None) if values.contains(l) => l.as_str(),
-                    _ => return Err(type_error("a string")),
-                };
-                if values.iter().any(|x| x == s) {
-                    Ok(Value::Str(s.to_string()))
-                } else {
-                    let mut p = Problem::error(
-                        "mmpipe::bad_enum",
-                        format!("parameter `{name}` cannot be \"{s}\""),
-                        v.span,
-                        spec.ty.describe_constraint(name).unwrap_or_default(),
-                    );
-                    if let Some(close) = did_you_mean(s, values.iter().map(String::as_str)) {
-                        p = p.with_help(format!("did you mean \"{close}\"?"));
-                    }
-                    Err(p)
-                }
-            }
-            ParamType::StructuringElement => {
-                let value = to_value(v)?;
-                StructuringElement::parse(&value).map(|_| value).map_err(|e| {
-                    Problem::error("mmpipe::bad_se", format!("parameter `{name}`: {e}"), v.span, "invalid structuring element")
-                        .with_help("write square:n, rect:WxH, cross:n (odd sizes), disk:r, or a 0/1 matrix with odd sides")
-                })
-            }
-            ParamType::Point => match &v.kind {
-                SKind::Array(items) if items.len() == 2 => {
-                    let coords: Option<Vec<i64>> = items
-                        .iter()
-                        .map(|i| match i.kind {
-                            SKind::Int(x) => Some(x),
-                            _ => None,
-                        })
-                        .collect();
-                    coords
-                        .map(|c| Value::List(vec![Value::Int(c[0]), Value::Int(c[1])]))
-                        .ok_or_else(|| type_error("a point [x, y] of integers"))
-                }
-                _ => Err(type_error("a point [x, y] of integers")),
-            },
-            ParamType::FloatList { min, max } => {
-                let SKind::Array(items) = &v.kind else {
-                    return Err(type_error("a list of numbers"));
-                };
-                if items.is_empty() {
-                    return Err(Problem::error(
-                        "mmpipe::empty_list",
-                        format!("parameter `{name}` is an empty list"),
-                        v.span,
-                        "needs at least one value",
-                    ));
-                }
-                let mut out = Vec::with_capacity(items.len());
-                for item in items {
-                    let x = match item.kind {
-                        SKind::Int(i) => i as f64,
-                        SKind::Float(f) => f,
-                        _ => return Err(type_error("a list of numbers")),
-                    };
-                    if !x.is_finite() || min.is_some_and(|m| x < m) || max.is_some_and(|m| x > m) {
-                        let constraint = spec.ty.describe_constraint(name).unwrap_or_default();
-                        return Err(Problem::error(
-                            "mmpipe::out_of_range",
-                            format!("an item of `{name}` is out of range: {x}"),
-                            item.span,
-                            format!("allowed: {constraint}"),
-                        ));
-                    }
-                    out.push(Value::Float(x));
-                }
-                Ok(Value::List(out))
-            }
+        let value = to_value(v)?;
+        let checked =
+            mmpipe_plugin_api::params::check_value(spec, &value).map_err(|e| param_problem(spec, &e, v))?;
+        match spec.ty {
             ParamType::InputPath => {
-                let s = v.as_str().ok_or_else(|| type_error("a file path"))?;
+                let s = checked.as_str().unwrap_or_default();
                 let path = clean(&self.base_dir.join(s));
                 if !path.is_file() {
                     return Err(Problem::error(
@@ -1225,7 +1119,7 @@ impl Checker<'_> {
                 Ok(Value::Str(path.to_string_lossy().into_owned()))
             }
             ParamType::OutputPath => {
-                let s = v.as_str().ok_or_else(|| type_error("a file path"))?;
+                let s = checked.as_str().unwrap_or_default();
                 let path = clean(&self.output_dir.join(s));
                 if path.is_dir() || s.ends_with('/') {
                     return Err(Problem::error(
@@ -1253,67 +1147,58 @@ impl Checker<'_> {
                 }
                 Ok(Value::Str(path.to_string_lossy().into_owned()))
             }
-            ParamType::Choice(variants) => {
-                let describe = || spec.ty.describe_constraint(name).unwrap_or_default();
-                match &v.kind {
-                    SKind::Str(s) => match variants.iter().find(|x| &x.name == s) {
-                        Some(var) if var.value.is_none() => Ok(Value::Str(s.clone())),
-                        Some(_) => Err(Problem::error(
-                            "mmpipe::bad_choice",
-                            format!("`{s}` needs a value: write {{ {s} = <number> }}"),
-                            v.span,
-                            describe(),
-                        )),
-                        None => Err(Problem::error(
-                            "mmpipe::bad_choice",
-                            format!("parameter `{name}` cannot be \"{s}\""),
-                            v.span,
-                            describe(),
-                        )),
-                    },
-                    SKind::Table(entries) if entries.len() == 1 => {
-                        let (key, val) = &entries[0];
-                        let Some(var) = variants.iter().find(|x| x.name == key.name) else {
-                            return Err(Problem::error(
-                                "mmpipe::bad_choice",
-                                format!("parameter `{name}` has no variant `{}`", key.name),
-                                key.span,
-                                describe(),
-                            ));
-                        };
-                        let Some((lo, hi)) = var.value else {
-                            return Err(Problem::error(
-                                "mmpipe::bad_choice",
-                                format!("`{}` takes no value: write \"{}\"", var.name, var.name),
-                                v.span,
-                                describe(),
-                            ));
-                        };
-                        let x = match val.kind {
-                            SKind::Int(i) => i as f64,
-                            SKind::Float(f) => f,
-                            _ => return Err(type_error("a number")),
-                        };
-                        if !x.is_finite() || lo.is_some_and(|m| x < m) || hi.is_some_and(|m| x > m) {
-                            let range = match (lo, hi) {
-                                (Some(a), Some(b)) => format!("{a} <= {} <= {b}", var.name),
-                                (Some(a), None) => format!("{} >= {a}", var.name),
-                                (None, Some(b)) => format!("{} <= {b}", var.name),
-                                (None, None) => "finite".to_string(),
-                            };
-                            return Err(Problem::error(
-                                "mmpipe::out_of_range",
-                                format!("`{}` = {x} is out of range", var.name),
-                                val.span,
-                                format!("allowed: {range}"),
-                            ));
-                        }
-                        Ok(Value::Table(vec![(var.name.clone(), Value::Float(x))]))
-                    }
-                    _ => Err(type_error("a variant name or a one-entry table")),
-                }
-            }
+            _ => Ok(checked),
         }
+    }
+
+    /// Asks the node's operator whether it accepts its parameters (the rules
+    /// its schema cannot express); a refusal points at the parameter it
+    /// names when the node sets it, else at the node.
+    fn check_operator_rules(
+        &mut self,
+        decl: &NodeDecl,
+        op: &crate::loader::OpHandle,
+        params: &[(String, Value)],
+        connected: &[bool],
+        trial: Option<(&str, Span)>,
+    ) -> bool {
+        let Err(refusal) = op.check_params(params, connected) else {
+            return true;
+        };
+        // The refusal names a parameter, or an input port for a rule about
+        // which inputs are connected.
+        let written = decl
+            .params
+            .iter()
+            .find(|(k, _)| k.name == refusal.param)
+            .map(|(_, v)| v.span);
+        let port_index = op.schema.input_index(&refusal.param);
+        let wired = decl
+            .inputs
+            .iter()
+            .find(|i| match &i.port {
+                PortSel::Named(p) => *p == refusal.param,
+                PortSel::Position(k) => Some(*k) == port_index,
+            })
+            .map(|i| i.port_span);
+        let (span, label) = match (trial, written.or(wired)) {
+            (Some((swept, span)), _) if swept == refusal.param => (span, "in this trial".to_string()),
+            (_, Some(span)) => (span, format!("refused by `{}`", op.schema.name)),
+            _ => (decl.id_span, format!("refused by `{}`", op.schema.name)),
+        };
+        let (code, message) = if refusal.panicked {
+            (
+                "mmpipe::check_panicked",
+                format!(
+                    "`{}` panicked while checking the parameters of node `{}`: {}",
+                    op.schema.name, decl.id, refusal.message
+                ),
+            )
+        } else {
+            ("mmpipe::invalid_param", refusal.message)
+        };
+        self.problems.push(Problem::error(code, message, span, label));
+        false
     }
 
     fn check_inputs(
@@ -1517,6 +1402,90 @@ impl Checker<'_> {
             }
         }
         ok.then_some(edges)
+    }
+}
+
+/// The diagnostic for a value the plugin API's check refused, pointing at
+/// the part of the written value the check names.
+fn param_problem(spec: &ParamSpec, e: &ParamError, v: &SValue) -> Problem {
+    let name = &spec.name;
+    let span = match (e.location, &v.kind) {
+        (Location::Item(i), SKind::Array(items)) => items.get(i).map_or(v.span, |item| item.span),
+        (Location::Key, SKind::Table(entries)) if entries.len() == 1 => entries[0].0.span,
+        (Location::Entry, SKind::Table(entries)) if entries.len() == 1 => entries[0].1.span,
+        _ => v.span,
+    };
+    let allowed = e.allowed.clone().unwrap_or_default();
+    let message = e.to_string();
+    match &e.violation {
+        Violation::WrongType { expected, .. } => {
+            let p = Problem::error(
+                "mmpipe::wrong_type",
+                message,
+                span,
+                format!("expected {expected}"),
+            );
+            match &e.allowed {
+                Some(c) => p.with_help(format!("allowed: {c}")),
+                None => p,
+            }
+        }
+        Violation::NotFinite { .. } => Problem::error("mmpipe::not_finite", message, span, "not finite"),
+        Violation::OutOfRange { .. } | Violation::ItemOutOfRange { .. } => {
+            let p = Problem::error(
+                "mmpipe::out_of_range",
+                message,
+                span,
+                format!("allowed: {allowed}"),
+            );
+            if matches!(e.violation, Violation::OutOfRange { .. }) {
+                p.with_help(format!("`{name}` must satisfy {allowed}"))
+            } else {
+                p
+            }
+        }
+        Violation::NotAllowed { value } => match &spec.ty {
+            ParamType::Enum(values) => {
+                let mut p = Problem::error("mmpipe::bad_enum", message, span, allowed);
+                let given = value.trim_matches('"');
+                if let Some(close) = did_you_mean(given, values.iter().map(String::as_str)) {
+                    p = p.with_help(format!("did you mean \"{close}\"?"));
+                }
+                p
+            }
+            _ => Problem::error(
+                "mmpipe::out_of_range",
+                message,
+                span,
+                format!("allowed: {allowed}"),
+            )
+            .with_help(format!("`{name}` must be {allowed}")),
+        },
+        Violation::EmptyList => {
+            Problem::error("mmpipe::empty_list", message, span, "needs at least one value")
+        }
+        Violation::WrongLength { expected, .. } => Problem::error(
+            "mmpipe::wrong_length",
+            message,
+            span,
+            format!("takes {expected} values"),
+        ),
+        Violation::StructuringElement(_) => {
+            Problem::error("mmpipe::bad_se", message, span, "invalid structuring element").with_help(
+                "write square:n, rect:WxH, cross:n (odd sizes), disk:r, or a 0/1 matrix with odd sides",
+            )
+        }
+        Violation::VariantValueOutOfRange { .. } => Problem::error(
+            "mmpipe::out_of_range",
+            message,
+            span,
+            format!("allowed: {allowed}"),
+        ),
+        Violation::ChoiceNeedsValue { .. }
+        | Violation::ChoiceTakesNoValue { .. }
+        | Violation::UnknownVariant { .. }
+        | Violation::NoSuchVariant { .. } => Problem::error("mmpipe::bad_choice", message, span, allowed),
+        _ => Problem::error("mmpipe::invalid_param", message, span, "invalid value"),
     }
 }
 

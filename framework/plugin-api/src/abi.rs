@@ -481,7 +481,10 @@ mod tests {
     fn the_descriptor_grew_into_its_reserved_words() {
         assert_eq!(OP_DESCRIPTOR_SIZE as usize, 16 + 16 + 8 + 8 + 8 * 4);
         assert_eq!(std::mem::offset_of!(OpDescriptor, check), 16 + 16 + 8 + 8);
-        assert_eq!(std::mem::size_of::<Option<CheckFn>>(), std::mem::size_of::<usize>());
+        assert_eq!(
+            std::mem::size_of::<Option<CheckFn>>(),
+            std::mem::size_of::<usize>()
+        );
     }
 
     #[test]

@@ -41,7 +41,9 @@ mod sealed {
 /// #[derive(Clone, Copy, Default, PartialEq, PartialOrd, Debug)]
 /// struct Wide(u64);
 /// ```
-pub trait Pixel: sealed::Sealed + Copy + Default + PartialOrd + Send + Sync + std::fmt::Debug + 'static {
+pub trait Pixel:
+    sealed::Sealed + Copy + Default + PartialOrd + Send + Sync + std::fmt::Debug + 'static
+{
     /// The matching format.
     const FORMAT: PixelFormat;
 }

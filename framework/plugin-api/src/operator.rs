@@ -312,9 +312,7 @@ impl<'a> RunContext<'a> {
 
     /// Whether an (optional) input port is connected.
     pub fn has_input(&self, port: &str) -> bool {
-        self.schema
-            .input_index(port)
-            .is_some_and(|i| self.connected[i])
+        self.schema.input_index(port).is_some_and(|i| self.connected[i])
     }
 
     /// An image input.
@@ -708,7 +706,10 @@ pub fn entry(
 ///
 /// # Safety
 /// `user` must point to a live `T` and `call` be a valid call from the host.
-pub(crate) unsafe extern "C" fn run_trampoline<T: Target>(user: *const c_void, call: *const RawCall) -> Status {
+pub(crate) unsafe extern "C" fn run_trampoline<T: Target>(
+    user: *const c_void,
+    call: *const RawCall,
+) -> Status {
     let outcome = catch_unwind(AssertUnwindSafe(|| {
         if user.is_null() || call.is_null() {
             return Err(OpError::internal("null call"));
@@ -747,7 +748,10 @@ pub(crate) unsafe extern "C" fn run_trampoline<T: Target>(user: *const c_void, c
 ///
 /// # Safety
 /// `user` must point to a live `T` and `check` be a valid check from the host.
-pub(crate) unsafe extern "C" fn check_trampoline<T: Target>(user: *const c_void, check: *const RawCheck) -> Status {
+pub(crate) unsafe extern "C" fn check_trampoline<T: Target>(
+    user: *const c_void,
+    check: *const RawCheck,
+) -> Status {
     if user.is_null() || check.is_null() {
         return status::INTERNAL;
     }
@@ -760,8 +764,8 @@ pub(crate) unsafe extern "C" fn check_trampoline<T: Target>(user: *const c_void,
         // SAFETY: `user` is the `T` this descriptor was built from.
         let target = unsafe { &*(user as *const T) };
         // SAFETY: the host passes `n_params` valid parameters.
-        let values = unsafe { decode_params(check.params, check.n_params) }
-            .map_err(|e| ParamError::invalid("", e))?;
+        let values =
+            unsafe { decode_params(check.params, check.n_params) }.map_err(|e| ParamError::invalid("", e))?;
         let connected: Vec<bool> = (0..target.schema().inputs.len())
             .map(|i| {
                 // SAFETY: `connected` holds `n_inputs` flags; `i` is bounded by both.

@@ -129,7 +129,12 @@ impl<X: Send> Slots<X> {
 /// writable by its own task only. The bands depend on `band_rows` alone, so
 /// a kernel whose bands are independent gives the same result on any
 /// driver. Panics when `band_rows` is 0.
-pub fn for_each_band<T, P, F>(par: &P, img: &mut ImageMut<'_, T>, band_rows: usize, f: F) -> Result<(), OpError>
+pub fn for_each_band<T, P, F>(
+    par: &P,
+    img: &mut ImageMut<'_, T>,
+    band_rows: usize,
+    f: F,
+) -> Result<(), OpError>
 where
     T: Pixel,
     P: Parallel + ?Sized,
@@ -194,7 +199,10 @@ mod tests {
 
     impl Parallel for Reverse {
         fn for_each(&self, n: usize, grain: usize, f: &(dyn Fn(Range<usize>) + Sync)) -> Result<(), OpError> {
-            let chunks: Vec<_> = (0..n).step_by(grain.max(1)).map(|b| b..n.min(b + grain.max(1))).collect();
+            let chunks: Vec<_> = (0..n)
+                .step_by(grain.max(1))
+                .map(|b| b..n.min(b + grain.max(1)))
+                .collect();
             chunks.into_iter().rev().for_each(f);
             Ok(())
         }
@@ -226,13 +234,19 @@ mod tests {
     fn paired_bands_are_cut_at_the_same_rows() {
         let mut a = Image::<u8>::new(3, 7);
         let mut b = Image::<f32>::new(2, 7);
-        for_each_band2(&Threads::new(2), &mut a.view_mut(), &mut b.view_mut(), 3, |y0, x, y| {
-            assert_eq!(x.height(), y.height());
-            for r in 0..x.height() {
-                x.row_mut(r).fill((y0 + r) as u8);
-                y.row_mut(r).fill((y0 + r) as f32 * 0.5);
-            }
-        })
+        for_each_band2(
+            &Threads::new(2),
+            &mut a.view_mut(),
+            &mut b.view_mut(),
+            3,
+            |y0, x, y| {
+                assert_eq!(x.height(), y.height());
+                for r in 0..x.height() {
+                    x.row_mut(r).fill((y0 + r) as u8);
+                    y.row_mut(r).fill((y0 + r) as f32 * 0.5);
+                }
+            },
+        )
         .unwrap();
         assert_eq!(a, Image::from_fn(3, 7, |_, y| y as u8));
         assert_eq!(b, Image::from_fn(2, 7, |_, y| y as f32 * 0.5));

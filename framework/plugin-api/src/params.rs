@@ -134,14 +134,13 @@ pub enum Violation {
         /// The key written.
         key: String,
     },
-    /// The value of a choice variant outside the variant's range.
+    /// The value of a choice variant outside the variant's range (which
+    /// [`ParamError::allowed`] states).
     VariantValueOutOfRange {
         /// The variant.
         variant: String,
-        /// The value as written back.
-        value: String,
-        /// The range, as a phrase (`0.0 <= fraction_of_max <= 1.0`).
-        range: String,
+        /// The value given.
+        value: f64,
     },
     /// A required parameter was not given.
     Missing,
@@ -156,7 +155,8 @@ pub enum Violation {
 /// parameters). `Display` is the message users see.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamError {
-    /// The parameter.
+    /// The parameter (or, for a rule about which inputs are connected, the
+    /// input port) the problem is about.
     pub param: String,
     /// Where in its value.
     pub location: Location,
@@ -200,7 +200,11 @@ impl std::fmt::Display for ParamError {
         let p = &self.param;
         match &self.violation {
             Violation::WrongType { expected, found } => {
-                write!(f, "parameter `{p}` must be {expected}, found {} {found}", article(found))
+                write!(
+                    f,
+                    "parameter `{p}` must be {expected}, found {} {found}",
+                    article(found)
+                )
             }
             Violation::NotFinite { value } => {
                 write!(f, "parameter `{p}` must be a finite number, found {value}")
@@ -284,11 +288,17 @@ pub fn check_value(spec: &ParamSpec, value: &Value) -> Result<Value, ParamError>
                 return Err(wrong_type("an integer", value, Location::Whole));
             };
             if !allowed.is_empty() && !allowed.contains(&i) {
-                return Err(ParamError::new(spec, Violation::NotAllowed { value: i.to_string() }));
+                return Err(ParamError::new(
+                    spec,
+                    Violation::NotAllowed { value: i.to_string() },
+                ));
             }
             let outside = min.is_some_and(|m| i < m) || max.is_some_and(|m| i > m);
             if outside || (*odd && i % 2 == 0) {
-                return Err(ParamError::new(spec, Violation::OutOfRange { value: i.to_string() }));
+                return Err(ParamError::new(
+                    spec,
+                    Violation::OutOfRange { value: i.to_string() },
+                ));
             }
             Ok(Value::Int(i))
         }
@@ -305,7 +315,12 @@ pub fn check_value(spec: &ParamSpec, value: &Value) -> Result<Value, ParamError>
             let below = min.is_some_and(|m| if *min_exclusive { x <= m } else { x < m });
             let above = max.is_some_and(|m| if *max_exclusive { x >= m } else { x > m });
             if below || above {
-                return Err(ParamError::new(spec, Violation::OutOfRange { value: format_float(x) }));
+                return Err(ParamError::new(
+                    spec,
+                    Violation::OutOfRange {
+                        value: format_float(x),
+                    },
+                ));
             }
             Ok(Value::Float(x))
         }
@@ -329,7 +344,12 @@ pub fn check_value(spec: &ParamSpec, value: &Value) -> Result<Value, ParamError>
             if names.iter().any(|n| n == s) {
                 Ok(Value::Str(s.to_string()))
             } else {
-                Err(ParamError::new(spec, Violation::NotAllowed { value: format!("\"{s}\"") }))
+                Err(ParamError::new(
+                    spec,
+                    Violation::NotAllowed {
+                        value: format!("\"{s}\""),
+                    },
+                ))
             }
         }
         ParamType::StructuringElement => StructuringElement::parse(value)
@@ -351,12 +371,15 @@ pub fn check_value(spec: &ParamSpec, value: &Value) -> Result<Value, ParamError>
             }
             let mut out = Vec::with_capacity(items.len());
             for (i, item) in items.iter().enumerate() {
-                let x = number(item).ok_or_else(|| wrong_type("a list of numbers", item, Location::Item(i)))?;
+                let x =
+                    number(item).ok_or_else(|| wrong_type("a list of numbers", item, Location::Item(i)))?;
                 if !x.is_finite() || min.is_some_and(|m| x < m) || max.is_some_and(|m| x > m) {
                     return Err(ParamError::at(
                         spec,
                         Location::Item(i),
-                        Violation::ItemOutOfRange { value: format!("{x}") },
+                        Violation::ItemOutOfRange {
+                            value: format!("{x}"),
+                        },
                     ));
                 }
                 out.push(Value::Float(x));
@@ -392,8 +415,14 @@ fn check_choice(spec: &ParamSpec, variants: &[ChoiceVariant], value: &Value) -> 
     match value {
         Value::Str(s) => match variants.iter().find(|v| &v.name == s) {
             Some(v) if v.value.is_none() => Ok(Value::Str(s.clone())),
-            Some(_) => Err(ParamError::new(spec, Violation::ChoiceNeedsValue { variant: s.clone() })),
-            None => Err(ParamError::new(spec, Violation::UnknownVariant { given: s.clone() })),
+            Some(_) => Err(ParamError::new(
+                spec,
+                Violation::ChoiceNeedsValue { variant: s.clone() },
+            )),
+            None => Err(ParamError::new(
+                spec,
+                Violation::UnknownVariant { given: s.clone() },
+            )),
         },
         Value::Table(entries) if entries.len() == 1 => {
             let (key, inner) = &entries[0];
@@ -423,15 +452,16 @@ fn check_choice(spec: &ParamSpec, variants: &[ChoiceVariant], value: &Value) -> 
                 )
             })?;
             if !x.is_finite() || lo.is_some_and(|m| x < m) || hi.is_some_and(|m| x > m) {
-                return Err(ParamError::at(
+                let mut e = ParamError::at(
                     spec,
                     Location::Entry,
                     Violation::VariantValueOutOfRange {
                         variant: variant.name.clone(),
-                        value: format!("{x}"),
-                        range: describe_variant_range(&variant.name, lo, hi),
+                        value: x,
                     },
-                ));
+                );
+                e.allowed = Some(describe_variant_range(&variant.name, lo, hi));
+                return Err(e);
             }
             Ok(Value::Table(vec![(variant.name.clone(), Value::Float(x))]))
         }
@@ -1034,7 +1064,9 @@ impl<'a> ParamValues<'a> {
             violation: Violation::Unknown,
             allowed: None,
         })?;
-        let value = self.raw(name).ok_or_else(|| ParamError::new(spec, Violation::Missing))?;
+        let value = self
+            .raw(name)
+            .ok_or_else(|| ParamError::new(spec, Violation::Missing))?;
         T::decode(spec, value)
     }
 }
@@ -1136,6 +1168,7 @@ macro_rules! params {
             ),* $(,)?
         }
         $(
+            $(#[$cmeta:meta])*
             fn check(&$this:ident, $cx:ident : $cxty:ty) -> $ret:ty $body:block
         )?
     ) => {
@@ -1168,6 +1201,7 @@ macro_rules! params {
             }
 
             $(
+                $(#[$cmeta])*
                 fn check(&$this, $cx: $cxty) -> $ret $body
             )?
         }
@@ -1437,7 +1471,8 @@ mod tests {
     }
 
     fn schema() -> OpSchema {
-        let mut s = OpSchema::new("demo", "d").input(crate::PortSpec::image("image", &crate::PixelFormat::ALL));
+        let mut s =
+            OpSchema::new("demo", "d").input(crate::PortSpec::image("image", &crate::PixelFormat::ALL));
         s.params = Demo::specs();
         s
     }
@@ -1453,12 +1488,24 @@ mod tests {
         let names: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(
             names,
-            ["sigma", "connectivity", "size", "border", "threshold", "se", "start", "quad"]
+            [
+                "sigma",
+                "connectivity",
+                "size",
+                "border",
+                "threshold",
+                "se",
+                "start",
+                "quad"
+            ]
         );
         assert_eq!(specs[0].doc, "Width of the kernel.");
         assert_eq!(specs[0].unit, "px");
         assert_eq!(specs[0].default, Some(Value::Float(1.0)));
-        assert_eq!(specs[0].ty.describe_constraint("sigma").unwrap(), "0.0 < sigma <= 10.0");
+        assert_eq!(
+            specs[0].ty.describe_constraint("sigma").unwrap(),
+            "0.0 < sigma <= 10.0"
+        );
         assert_eq!(
             specs[1].ty.describe_constraint("connectivity").unwrap(),
             "one of 4, 8"
@@ -1467,7 +1514,10 @@ mod tests {
             specs[2].ty.describe_constraint("size").unwrap(),
             "1 <= size <= 99, size odd"
         );
-        assert_eq!(specs[3].ty, ParamType::Enum(vec!["reflect101".into(), "constant".into()]));
+        assert_eq!(
+            specs[3].ty,
+            ParamType::Enum(vec!["reflect101".into(), "constant".into()])
+        );
         assert_eq!(
             specs[4].default,
             Some(Value::Table(vec![("fraction_of_max".into(), Value::Float(0.9))]))
@@ -1550,6 +1600,17 @@ mod tests {
         let e = decode::<Demo>(&schema(), &values, &[false]).unwrap_err();
         assert_eq!(e.to_string(), "constant needs an image");
         assert_eq!(e.param, "border");
+    }
+
+    /// Small enough to return by value everywhere (clippy's
+    /// `result_large_err` draws the line at 128 bytes).
+    #[test]
+    fn param_errors_are_small() {
+        assert!(
+            std::mem::size_of::<ParamError>() <= 128,
+            "{}",
+            std::mem::size_of::<ParamError>()
+        );
     }
 
     #[test]

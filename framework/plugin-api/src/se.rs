@@ -76,14 +76,20 @@ impl std::fmt::Display for SeError {
             SeError::RowNotAList => f.write_str("a matrix SE is a list of rows of 0 and 1"),
             SeError::BadEntry(cell) => write!(f, "matrix entries must be 0 or 1, found {cell}"),
             SeError::NotAShape(s) => {
-                write!(f, "\"{s}\" is not an SE: write square:n, rect:WxH, cross:n or disk:r")
+                write!(
+                    f,
+                    "\"{s}\" is not an SE: write square:n, rect:WxH, cross:n or disk:r"
+                )
             }
             SeError::NotANumber { token, text } => {
                 write!(f, "\"{token}\" in \"{text}\" is not a non-negative integer")
             }
             SeError::BadRect(s) => write!(f, "\"{s}\": write rect:WxH, e.g. rect:3x7"),
             SeError::UnknownShape(s) => {
-                write!(f, "unknown SE shape \"{s}\": expected square, rect, cross or disk")
+                write!(
+                    f,
+                    "unknown SE shape \"{s}\": expected square, rect, cross or disk"
+                )
             }
             SeError::WrongType(found) => write!(
                 f,
@@ -231,7 +237,9 @@ impl StructuringElement {
     }
 
     fn parse_str(s: &str) -> Result<Self, SeError> {
-        let (kind, arg) = s.split_once(':').ok_or_else(|| SeError::NotAShape(s.to_string()))?;
+        let (kind, arg) = s
+            .split_once(':')
+            .ok_or_else(|| SeError::NotAShape(s.to_string()))?;
         let number = |t: &str| -> Result<usize, SeError> {
             t.trim().parse::<usize>().map_err(|_| SeError::NotANumber {
                 token: t.to_string(),
@@ -367,7 +375,13 @@ mod tests {
     #[test]
     fn every_shape_reads_back_from_its_value() {
         let m = StructuringElement::from_mask(3, 1, vec![true, false, true]).unwrap();
-        for s in [se("square:5").unwrap(), se("rect:3x7").unwrap(), se("cross:5").unwrap(), se("disk:4").unwrap(), m] {
+        for s in [
+            se("square:5").unwrap(),
+            se("rect:3x7").unwrap(),
+            se("cross:5").unwrap(),
+            se("disk:4").unwrap(),
+            m,
+        ] {
             assert_eq!(StructuringElement::parse(&s.to_value()).unwrap(), s);
         }
     }

@@ -473,7 +473,9 @@ pub fn run<O: Operator>(
     if code != status::OK {
         return Err(OpError::new(
             ErrorKind::from_status(code),
-            ctx.error.take().unwrap_or_else(|| "the operator failed without a message".to_string()),
+            ctx.error
+                .take()
+                .unwrap_or_else(|| "the operator failed without a message".to_string()),
         ));
     }
     let mut out = TestOutputs {

@@ -13,7 +13,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use mmpipe_distance::kernels::{self, Metric};
-use mmpipe_distance::par::{Parallel, Serial, Threads};
+use mmpipe_plugin_api::parallel::{Parallel, Serial, Threads};
 use mmpipe_plugin_api::Image;
 use std::hint::black_box;
 use std::time::Duration;

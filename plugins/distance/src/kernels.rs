@@ -58,11 +58,13 @@
 //! [`delta_p`] counts pixel pairs in integer histograms and sums the rest
 //! per band in order, so it is deterministic too.
 //!
-//! No `unsafe`: parallel tasks get disjoint `&mut` chunks through
-//! `chunks_mut`, each behind a `Mutex` that only its own task locks.
+//! No `unsafe`: the bands of rows go to their tasks through the plugin
+//! API's [`for_each_chunk`] and [`for_each_band`], which give each task its
+//! own band; the two chessboard halves and Δp's per-task histograms, which
+//! are merged after their tasks, are each behind a `Mutex`.
 
-use crate::par::Parallel;
-use mmpipe_plugin_api::{ImageMut, ImageView, OpError};
+use mmpipe_plugin_api::parallel::{for_each_band, for_each_chunk, Parallel};
+use mmpipe_plugin_api::{param_enum, ImageMut, ImageView, OpError};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
@@ -99,15 +101,20 @@ pub const ROWS_PER_CHUNK: usize = 16;
 /// Chunks per task in the row passes (the scratch is allocated per task).
 const CHUNKS_PER_TASK: usize = 4;
 
-/// Which distance to compute.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Metric {
-    /// `sqrt(dx² + dy²)`, exact.
-    Euclidean,
-    /// `max(|dx|, |dy|)` (8-connected, L∞).
-    Chessboard,
-    /// `|dx| + |dy|` (4-connected, L1, taxicab).
-    Cityblock,
+/// Rows per task in the row passes: the band each task of the transform's
+/// row pass and of the chessboard conversion to `f32` writes.
+const ROWS_PER_TASK: usize = ROWS_PER_CHUNK * CHUNKS_PER_TASK;
+
+param_enum! {
+    /// Which distance to compute.
+    pub enum Metric {
+        /// `sqrt(dx² + dy²)`, exact.
+        Euclidean = "euclidean",
+        /// `max(|dx|, |dy|)` (8-connected, L∞).
+        Chessboard = "chessboard",
+        /// `|dx| + |dy|` (4-connected, L1, taxicab).
+        Cityblock = "cityblock",
+    }
 }
 
 /// An unsigned column distance with a saturating "no target" value.
@@ -324,34 +331,40 @@ fn local_pass<const TO_TRUE: bool, P: Parallel + ?Sized>(
     if w == 0 || h == 0 {
         return Ok(local);
     }
-    let bands: Vec<Mutex<&mut [u8]>> = local.chunks_mut(BAND * w).map(Mutex::new).collect();
-    par.for_each(bands.len(), 1, &|range| {
-        for b in range {
-            let mut band = bands[b].lock().unwrap_or_else(|e| e.into_inner());
-            let y0 = b * BAND;
-            let rows = band.len() / w;
-            for (o, &p) in band[..w].iter_mut().zip(src.row(y0)) {
-                *o = if is_target::<TO_TRUE>(p) { 0 } else { LOCAL_NONE };
-            }
-            for i in 1..rows {
-                let (done, rest) = band.split_at_mut(i * w);
-                let prev = &done[(i - 1) * w..];
-                for ((o, &p), &a) in rest[..w].iter_mut().zip(src.row(y0 + i)).zip(prev) {
-                    // 255 + 1 saturates to 255: "none" stays "none"; real
-                    // distances stay below BAND.
-                    let up = a.saturating_add(1);
-                    *o = if is_target::<TO_TRUE>(p) { 0 } else { up };
-                }
-            }
-            for i in (0..rows - 1).rev() {
-                let (head, tail) = band.split_at_mut((i + 1) * w);
-                for (o, &b) in head[i * w..].iter_mut().zip(&tail[..w]) {
-                    *o = (*o).min(b.saturating_add(1));
-                }
-            }
-        }
+    for_each_chunk(par, &mut local, BAND * w, |b, band| {
+        local_band::<TO_TRUE>(src, b * BAND, band)
     })?;
     Ok(local)
+}
+
+/// The band-local distances of one band, the rows of `src` from `y0` on.
+///
+/// A function of its own, which the task closure calls: compiled as the
+/// closure's body, where the width and the band are reached through its
+/// captures, the row loops are markedly slower (see the `edt` and
+/// `cityblock` benchmarks).
+fn local_band<const TO_TRUE: bool>(src: ImageView<'_, u8>, y0: usize, band: &mut [u8]) {
+    let w = src.width();
+    let rows = band.len() / w;
+    for (o, &p) in band[..w].iter_mut().zip(src.row(y0)) {
+        *o = if is_target::<TO_TRUE>(p) { 0 } else { LOCAL_NONE };
+    }
+    for i in 1..rows {
+        let (done, rest) = band.split_at_mut(i * w);
+        let prev = &done[(i - 1) * w..];
+        for ((o, &p), &a) in rest[..w].iter_mut().zip(src.row(y0 + i)).zip(prev) {
+            // 255 + 1 saturates to 255: "none" stays "none"; real
+            // distances stay below BAND.
+            let up = a.saturating_add(1);
+            *o = if is_target::<TO_TRUE>(p) { 0 } else { up };
+        }
+    }
+    for i in (0..rows - 1).rev() {
+        let (head, tail) = band.split_at_mut((i + 1) * w);
+        for (o, &b) in head[i * w..].iter_mut().zip(&tail[..w]) {
+            *o = (*o).min(b.saturating_add(1));
+        }
+    }
 }
 
 /// The carries between bands: `up` top to bottom, `down` bottom to top, from
@@ -902,24 +915,16 @@ fn chamfer_in<L: Lane + Into<f32>, P: Parallel + ?Sized>(
         (top, bottom)
     };
     let saturated = AtomicBool::new(false);
-    let bands: Vec<Mutex<ImageMut<'_, f32>>> = out
-        .bands_mut(ROWS_PER_CHUNK)
-        .into_iter()
-        .map(Mutex::new)
-        .collect();
-    par.for_each(bands.len(), CHUNKS_PER_TASK, &|range| {
-        for b in range {
-            let mut band = bands[b].lock().unwrap_or_else(|e| e.into_inner());
-            for r in 0..band.height() {
-                let y = b * ROWS_PER_CHUNK + r;
-                let row = if y < split {
-                    &top[y * w..(y + 1) * w]
-                } else {
-                    &bottom[(y - split) * w..(y - split + 1) * w]
-                };
-                if to_f32(row, band.row_mut(r)) {
-                    saturated.store(true, Ordering::Relaxed);
-                }
+    for_each_band(par, out, ROWS_PER_TASK, |y0, band| {
+        for r in 0..band.height() {
+            let y = y0 + r;
+            let row = if y < split {
+                &top[y * w..(y + 1) * w]
+            } else {
+                &bottom[(y - split) * w..(y - split + 1) * w]
+            };
+            if to_f32(row, band.row_mut(r)) {
+                saturated.store(true, Ordering::Relaxed);
             }
         }
     })?;
@@ -1409,26 +1414,25 @@ pub fn distance_transform<P: Parallel + ?Sized>(
     if w == 0 || h == 0 {
         return Ok(());
     }
-    assert!(out.len() >= (h - 1) * stride + w, "output buffer too short");
+    // The rows of the result; the last has no padding after it.
+    let len = (h - 1) * stride + w;
+    assert!(out.len() >= len, "output buffer too short");
+    let out = &mut out[..len];
     if metric == Metric::Chessboard {
-        let len = (h - 1) * stride + w;
-        let mut rows = ImageMut::from_slice(&mut out[..len], w, h, stride);
+        let mut rows = ImageMut::from_slice(out, w, h, stride);
         if chessboard_chamfer(par, src, to_true, &mut rows)? {
             return Ok(());
         }
     }
-    let bands: Vec<Mutex<&mut [f32]>> = out.chunks_mut(ROWS_PER_CHUNK * stride).map(Mutex::new).collect();
     let cols = vertical_pass(par, src, to_true)?;
-    par.for_each(h.div_ceil(ROWS_PER_CHUNK), CHUNKS_PER_TASK, &|range| {
+    // Bands of `ROWS_PER_TASK` rows, one task each.
+    for_each_chunk(par, out, ROWS_PER_TASK * stride, |t, band| {
         let mut sc = RowScratch::new(w);
-        for b in range {
-            let mut band = bands[b].lock().unwrap_or_else(|e| e.into_inner());
-            let y0 = b * ROWS_PER_CHUNK;
-            for y in y0..h.min(y0 + ROWS_PER_CHUNK) {
-                let at = (y - y0) * stride;
-                let values = row_values(&cols, y, metric, &mut sc);
-                write_row(values, metric, &mut band[at..at + w]);
-            }
+        let y0 = t * ROWS_PER_TASK;
+        for y in y0..h.min(y0 + ROWS_PER_TASK) {
+            let at = (y - y0) * stride;
+            let values = row_values(&cols, y, metric, &mut sc);
+            write_row(values, metric, &mut band[at..at + w]);
         }
     })
 }

@@ -24,7 +24,6 @@
 #![forbid(unsafe_code)]
 
 pub mod kernels;
-pub mod par;
 
 #[cfg(test)]
 mod fixtures;
@@ -33,7 +32,7 @@ mod tests;
 
 use kernels::{Metric, RowScratch};
 use mmpipe_plugin_api::{
-    AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext,
+    param_enum, params, AnyImage, ImageView, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext,
 };
 use std::cell::RefCell;
 
@@ -44,12 +43,37 @@ fn gray8_input<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, u8>
     }
 }
 
+param_enum! {
+    /// Which pixels are the targets of `distance_transform`.
+    pub enum Targets {
+        /// The true (non-zero) pixels.
+        True = "true",
+        /// The false (zero) pixels: the transform of the inverted image.
+        False = "false",
+    }
+}
+
+params! {
+    /// Parameters of `distance_transform`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct DistanceTransformParams {
+        /// Distance between pixels: exact Euclidean sqrt(dx^2 + dy^2), chessboard
+        /// max(|dx|, |dy|) (8-connected) or city block |dx| + |dy| (4-connected)
+        pub metric: Metric = Metric::Euclidean,
+        /// Which pixels are the targets: the true (non-zero) ones, or the false (zero)
+        /// ones, i.e. the distance transform of the inverted image
+        pub to: Targets = Targets::True,
+    }
+}
+
 /// `distance_transform`: distance from every pixel to the nearest target
 /// pixel, as `grayf32`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DistanceTransform;
 
 impl Operator for DistanceTransform {
+    type Params = DistanceTransformParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "distance_transform",
@@ -76,45 +100,12 @@ impl Operator for DistanceTransform {
                 .same_size_as("image")
                 .doc("Distance to the nearest target pixel, in pixels (0 on targets, +inf when there is none)"),
         )
-        .param(
-            ParamSpec::enumeration("metric", &["euclidean", "chessboard", "cityblock"])
-                .default("euclidean")
-                .doc(
-                    "Distance between pixels: exact Euclidean sqrt(dx^2 + dy^2), chessboard \
-                     max(|dx|, |dy|) (8-connected) or city block |dx| + |dy| (4-connected)",
-                ),
-        )
-        .param(
-            ParamSpec::enumeration("to", &["true", "false"])
-                .default("true")
-                .doc(
-                    "Which pixels are the targets: the true (non-zero) ones, or the false (zero) \
-                     ones, i.e. the distance transform of the inverted image",
-                ),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &DistanceTransformParams) -> Result<(), OpError> {
         let src = gray8_input(ctx, "image")?;
-        let metric = match ctx.str("metric")? {
-            "euclidean" => Metric::Euclidean,
-            "chessboard" => Metric::Chessboard,
-            "cityblock" => Metric::Cityblock,
-            other => {
-                return Err(OpError::invalid_param(format!(
-                    "metric must be \"euclidean\", \"chessboard\" or \"cityblock\", got \"{other}\""
-                )))
-            }
-        };
-        let to_true = match ctx.str("to")? {
-            "true" => true,
-            "false" => false,
-            other => {
-                return Err(OpError::invalid_param(format!(
-                    "to must be \"true\" or \"false\", got \"{other}\""
-                )))
-            }
-        };
+        let metric = params.metric;
+        let to_true = params.to == Targets::True;
         let (w, h) = (src.width(), src.height());
         let mut out = ctx.alloc_for_overwrite::<f32>("image", w, h)?;
         if w == 0 || h == 0 {
@@ -138,12 +129,27 @@ impl Operator for DistanceTransform {
     }
 }
 
+params! {
+    /// Parameters of `delta_p`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct DeltaPParams {
+        /// Order p >= 1 of the mean (2: root mean square of the clamped distance differences)
+        #[param(at_least(1.0))]
+        pub p: f64 = 2.0,
+        /// Cut-off c > 0: distances are clamped to w(t) = min(t, c) before comparing
+        #[param(above(0.0), unit("px"))]
+        pub c: f64 = 5.0,
+    }
+}
+
 /// `delta_p`: Baddeley's Δp between an ideal and an estimated segmentation
 /// (paper, Eq. 7 and 8).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DeltaP;
 
 impl Operator for DeltaP {
+    type Params = DeltaPParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "delta_p",
@@ -169,34 +175,11 @@ impl Operator for DeltaP {
                 .doc("Segmentation G to score against the reference (binary, same size)"),
         )
         .output(PortSpec::scalar("delta_p").doc("The delta_p error, between 0 (identical) and c"))
-        .param(
-            ParamSpec::float("p", Some(1.0), None)
-                .default(2.0)
-                .doc("Order p >= 1 of the mean (2: root mean square of the clamped distance differences)"),
-        )
-        .param(
-            ParamSpec::positive_float("c", 0.0, None)
-                .default(5.0)
-                .unit("px")
-                .doc("Cut-off c > 0: distances are clamped to w(t) = min(t, c) before comparing"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &DeltaPParams) -> Result<(), OpError> {
         let ideal = gray8_input(ctx, "ideal")?;
         let estimate = gray8_input(ctx, "estimate")?;
-        let p = ctx.f64("p")?;
-        let c = ctx.f64("c")?;
-        if !(p >= 1.0 && p.is_finite()) {
-            return Err(OpError::invalid_param(format!(
-                "p must be a finite number >= 1, got {p}"
-            )));
-        }
-        if !(c > 0.0 && c.is_finite()) {
-            return Err(OpError::invalid_param(format!(
-                "c must be a finite number > 0, got {c}"
-            )));
-        }
         if (ideal.width(), ideal.height()) != (estimate.width(), estimate.height()) {
             return Err(OpError::invalid_input(format!(
                 "`ideal` is {}x{} but `estimate` is {}x{}: delta_p compares images of the same size",
@@ -211,7 +194,7 @@ impl Operator for DeltaP {
                 "the images have no pixels; delta_p is undefined",
             ));
         }
-        let value = kernels::delta_p(ctx, ideal, estimate, p, c)?;
+        let value = kernels::delta_p(ctx, ideal, estimate, params.p, params.c)?;
         ctx.set_scalar("delta_p", value)
     }
 }

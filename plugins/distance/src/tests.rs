@@ -2,10 +2,10 @@
 //! the in-process harness.
 
 use crate::kernels::{self, Metric, RowScratch, RowValues};
-use crate::par::{Serial, Threads};
 use crate::{DeltaP, DistanceTransform};
+use mmpipe_plugin_api::parallel::{Parallel, Serial, Threads};
 use mmpipe_plugin_api::testing::{self, TestInput};
-use mmpipe_plugin_api::{ErrorKind, Image, OpSchema, Operator, PortKind, Value};
+use mmpipe_plugin_api::{schema_of, ErrorKind, Image, OpError, OpSchema, ParamType, PortKind, Value};
 use proptest::prelude::*;
 
 /// Brute force: for every pixel, the minimum over all target pixels of the
@@ -370,6 +370,72 @@ fn padded_output_rows_are_respected() {
     assert_eq!(&out[2 * stride..], &[2.0, 3.0, 4.0, 5.0, 6.0]);
 }
 
+/// Runs chunks last to first: no kernel may depend on the order of its
+/// tasks.
+struct Reverse;
+
+impl Parallel for Reverse {
+    fn for_each(
+        &self,
+        n: usize,
+        grain: usize,
+        f: &(dyn Fn(std::ops::Range<usize>) + Sync),
+    ) -> Result<(), OpError> {
+        let grain = grain.max(1);
+        let chunks: Vec<_> = (0..n).step_by(grain).map(|b| b..n.min(b + grain)).collect();
+        chunks.into_iter().rev().for_each(f);
+        Ok(())
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_driver_or_the_task_order() {
+    // Several bands of the column pass, several row-pass tasks, and the two
+    // chessboard halves; padded output rows.
+    let (w, h, stride) = (37, 203, 41);
+    let dense = Image::from_fn(w, h, |x, y| if (x * 7 + y * 13) % 11 == 0 { 255u8 } else { 0 });
+    let sparse = Image::from_fn(w, h, |x, y| {
+        if (x, y) == (3, 190) || (x, y) == (30, 5) {
+            255u8
+        } else {
+            0
+        }
+    });
+    let drivers: [&dyn Parallel; 3] = [&Serial, &Threads::new(3), &Reverse];
+    for img in [&dense, &sparse] {
+        for metric in METRICS {
+            for to_true in [true, false] {
+                let packed = transform(img, metric, to_true, 1);
+                for par in drivers {
+                    let mut out = vec![-7.0f32; (h - 1) * stride + w];
+                    kernels::distance_transform(par, img.view(), metric, to_true, &mut out, stride).unwrap();
+                    for y in 0..h {
+                        let row = &out[y * stride..y * stride + w];
+                        assert!(
+                            row.iter()
+                                .zip(&packed[y * w..(y + 1) * w])
+                                .all(|(a, b)| a.to_bits() == b.to_bits()),
+                            "{metric:?} to {to_true}, row {y}"
+                        );
+                        if y + 1 < h {
+                            assert!(out[y * stride + w..(y + 1) * stride].iter().all(|&v| v == -7.0));
+                        }
+                    }
+                }
+            }
+        }
+        // Counted pairs (c = 5) and summed rows (c = 40).
+        for c in [5.0, 40.0] {
+            let want = kernels::delta_p(&Serial, img.view(), sparse.view(), 2.0, c).unwrap();
+            assert!(want > 0.0 || std::ptr::eq(img, &sparse));
+            for par in drivers {
+                let got = kernels::delta_p(par, img.view(), sparse.view(), 2.0, c).unwrap();
+                assert_eq!(got.to_bits(), want.to_bits(), "c = {c}");
+            }
+        }
+    }
+}
+
 fn documented(s: &OpSchema) {
     assert!(!s.summary.is_empty() && !s.description.is_empty());
     assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
@@ -378,19 +444,31 @@ fn documented(s: &OpSchema) {
 
 #[test]
 fn schemas_are_documented() {
-    let dt = DistanceTransform.schema();
+    let dt = schema_of(&DistanceTransform);
     documented(&dt);
     assert_eq!(
         dt.find_param("metric").unwrap().default,
         Some(Value::from("euclidean"))
     );
     assert_eq!(dt.find_param("to").unwrap().default, Some(Value::from("true")));
-    let dp = DeltaP.schema();
+    let dp = schema_of(&DeltaP);
     documented(&dp);
     assert_eq!(dp.outputs[0].kind, PortKind::Scalar);
     assert_eq!(dp.outputs[0].name, "delta_p");
     assert_eq!(dp.find_param("p").unwrap().default, Some(Value::Float(2.0)));
     assert_eq!(dp.find_param("c").unwrap().default, Some(Value::Float(5.0)));
+    assert_eq!(
+        dt.find_param("metric").unwrap().ty,
+        ParamType::Enum(vec!["euclidean".into(), "chessboard".into(), "cityblock".into()])
+    );
+    assert_eq!(
+        dt.find_param("to").unwrap().ty,
+        ParamType::Enum(vec!["true".into(), "false".into()])
+    );
+    let constraint = |name: &str| dp.find_param(name).unwrap().ty.describe_constraint(name).unwrap();
+    assert_eq!(constraint("p"), "p >= 1.0");
+    assert_eq!(constraint("c"), "c > 0.0");
+    assert_eq!(dp.find_param("c").unwrap().unit, "px");
 }
 
 #[test]
@@ -424,6 +502,25 @@ fn distance_transform_operator() {
     let to_false = run(&[("to", "false".into())]);
     assert_eq!(to_false.iter().filter(|&&d| d != 0.0).count(), 1);
     assert_eq!(to_false[5], 1.0);
+    // A bare TOML boolean names the enum value.
+    assert_eq!(run(&[("to", Value::Bool(false))]), to_false);
+}
+
+#[test]
+fn distance_transform_refuses_unknown_names() {
+    let run = |params: &[(&str, Value)]| {
+        testing::run(
+            &DistanceTransform,
+            &[("image", TestInput::from(Image::<u8>::new(2, 2)))],
+            params,
+        )
+        .unwrap_err()
+    };
+    let err = run(&[("metric", "manhattan".into())]);
+    assert_eq!(err.kind, ErrorKind::InvalidParam);
+    assert_eq!(err.message, "parameter `metric` cannot be \"manhattan\"");
+    let err = run(&[("to", "both".into())]);
+    assert_eq!(err.message, "parameter `to` cannot be \"both\"");
 }
 
 #[test]
@@ -500,10 +597,25 @@ fn delta_p_of_different_sizes_names_both() {
 #[test]
 fn delta_p_checks_its_parameters() {
     let a = Image::<u8>::new(2, 2);
-    for (p, c) in [(0.5, 5.0), (2.0, 0.0), (2.0, -1.0), (f64::NAN, 5.0)] {
+    for (p, c, message) in [
+        (0.5, 5.0, "parameter `p` = 0.5 is out of range"),
+        (2.0, 0.0, "parameter `c` = 0.0 is out of range"),
+        (2.0, -1.0, "parameter `c` = -1.0 is out of range"),
+        (f64::NAN, 5.0, "parameter `p` must be a finite number, found NaN"),
+        (
+            2.0,
+            f64::INFINITY,
+            "parameter `c` must be a finite number, found inf",
+        ),
+    ] {
         let err = run_delta_p(&a, &a, &[("p", Value::Float(p)), ("c", Value::Float(c))]).unwrap_err();
         assert_eq!(err.kind, ErrorKind::InvalidParam, "p = {p}, c = {c}");
+        assert_eq!(err.message, message);
     }
+    assert_eq!(
+        run_delta_p(&a, &a, &[("p", Value::Float(1.0)), ("c", Value::Float(1e-9))]).unwrap(),
+        0.0
+    );
 }
 
 #[test]

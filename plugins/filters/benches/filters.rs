@@ -1,12 +1,13 @@
 //! Kernel timings on a deterministic 4096 × 4096 image, one thread (the
-//! sequential row driver; the host's pool adds threads on top): `gaussian`
+//! SDK's serial band driver; the host's pool adds threads on top): `gaussian`
 //! at σ = 1, 2, 5 for 8-bit and float images, `variance` with 3 × 3 and
 //! 15 × 15 windows. The peer comparison (OpenCV and others, at every thread
 //! count) lives in `framework/bench/run-peers.sh`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use mmpipe_filters::kernels::{self, Border, Sequential};
+use mmpipe_filters::kernels::{self, Border};
 use mmpipe_filters::variance;
+use mmpipe_plugin_api::parallel::Serial;
 use mmpipe_plugin_api::Image;
 use std::hint::black_box;
 use std::time::Duration;
@@ -48,27 +49,15 @@ fn bench(c: &mut Criterion) {
         let weights = kernels::gaussian_weights(sigma, 3.0);
         g.bench_with_input(BenchmarkId::new("u8", sigma), &weights, |b, w| {
             b.iter(|| {
-                kernels::separable(
-                    &Sequential,
-                    img8.view(),
-                    w,
-                    Border::Reflect101,
-                    &mut out8.view_mut(),
-                )
-                .unwrap();
+                kernels::separable(&Serial, img8.view(), w, Border::Reflect101, &mut out8.view_mut())
+                    .unwrap();
                 black_box(out8.pixels()[0])
             })
         });
         g.bench_with_input(BenchmarkId::new("f32", sigma), &weights, |b, w| {
             b.iter(|| {
-                kernels::separable(
-                    &Sequential,
-                    imgf.view(),
-                    w,
-                    Border::Reflect101,
-                    &mut outf.view_mut(),
-                )
-                .unwrap();
+                kernels::separable(&Serial, imgf.view(), w, Border::Reflect101, &mut outf.view_mut())
+                    .unwrap();
                 black_box(outf.pixels()[0])
             })
         });
@@ -82,13 +71,13 @@ fn bench(c: &mut Criterion) {
     for size in [3, 15] {
         g.bench_with_input(BenchmarkId::new("u8", size), &size, |b, &n| {
             b.iter(|| {
-                variance::local_variance(&Sequential, img8.view(), n, &mut outf.view_mut()).unwrap();
+                variance::local_variance(&Serial, img8.view(), n, &mut outf.view_mut()).unwrap();
                 black_box(outf.pixels()[0])
             })
         });
         g.bench_with_input(BenchmarkId::new("f32", size), &size, |b, &n| {
             b.iter(|| {
-                variance::local_variance(&Sequential, imgf.view(), n, &mut outf.view_mut()).unwrap();
+                variance::local_variance(&Serial, imgf.view(), n, &mut outf.view_mut()).unwrap();
                 black_box(outf.pixels()[0])
             })
         });

@@ -29,8 +29,8 @@
 //! truncated products would add up to a few tenths of a grey level of error
 //! to buy conversion work that the row-by-row form already keeps small.)
 
-use crate::bands::{BandDriver, BandRows};
 use crate::isa::{madd, multiversion, Isa};
+use mmpipe_plugin_api::parallel::{for_each_band, Parallel};
 use mmpipe_plugin_api::{ImageMut, ImageView, OpError, Pixel};
 use std::cell::RefCell;
 
@@ -201,12 +201,6 @@ pub fn gaussian_weights(sigma: f64, truncate: f64) -> Vec<f32> {
     phi.iter().map(|&p| (p / sum) as f32).collect()
 }
 
-/// Runs every band in order on the calling thread (tests, benchmarks);
-/// the host's [`RunContext`](mmpipe_plugin_api::RunContext) spreads them
-/// over its pool instead.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Sequential;
-
 /// Separable correlation of `src` with `weights` (odd length, centred,
 /// symmetric) along columns and then along rows, into `dst` (same size, any
 /// sample type).
@@ -217,14 +211,14 @@ pub struct Sequential;
 /// constant. (The order of the passes does not change the result beyond
 /// `f32` rounding: both compute `Σ w_i w_j · X(x + i, y + j)` with the
 /// separable border map.)
-pub fn separable<S: Sample, T: Sample, D: BandDriver>(
-    driver: &D,
+pub fn separable<S: Sample, T: Sample, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, S>,
     weights: &[f32],
     border: Border,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
-    separable_with(Isa::detect(), driver, src, weights, border, dst)
+    separable_with(Isa::detect(), par, src, weights, border, dst)
 }
 
 /// Output rows per band: a multiple of [`TILE`], small enough to spread
@@ -256,9 +250,9 @@ thread_local! {
 
 /// [`separable`] with the instruction set chosen by the caller (tests run
 /// every available one).
-pub fn separable_with<S: Sample, T: Sample, D: BandDriver>(
+pub fn separable_with<S: Sample, T: Sample, P: Parallel + ?Sized>(
     isa: Isa,
-    driver: &D,
+    par: &P,
     src: ImageView<'_, S>,
     weights: &[f32],
     border: Border,
@@ -295,7 +289,8 @@ pub fn separable_with<S: Sample, T: Sample, D: BandDriver>(
         })
         .collect();
     let line_len = w + 2 * r;
-    driver.for_each_band(dst, BAND_ROWS, |range, out| {
+    for_each_band(par, dst, BAND_ROWS, |y0, out| {
+        let range = y0..y0 + out.height();
         SCRATCH.with(|cell| {
             let sc = &mut *cell.borrow_mut();
             sc.lines.resize(TILE * line_len, 0.0);
@@ -315,11 +310,21 @@ pub fn separable_with<S: Sample, T: Sample, D: BandDriver>(
                             .index((y + j) as isize - r as isize, h)
                             .expect("a border that maps into the image");
                     }
-                    filter_tile(isa, src, y, half, &tile, border, &sc.rows, &mut sc.lines, out);
+                    filter_tile(
+                        isa,
+                        src,
+                        half,
+                        &tile,
+                        border,
+                        &sc.rows,
+                        &mut sc.lines,
+                        out,
+                        y - y0,
+                    );
                     y += TILE;
                 } else {
                     let line = &mut sc.lines[..line_len];
-                    filter_row(isa, src, y, half, border, line, &mut sc.taps, out.row(y));
+                    filter_row(isa, src, y, half, border, line, &mut sc.taps, out.row_mut(y - y0));
                     y += 1;
                 }
             }
@@ -545,25 +550,26 @@ fn extend_line(line: &mut [f32], r: usize, border: Border) {
 }
 
 multiversion! {
-    /// `TILE` output rows from `y0`: the tiled vertical pass into `lines`,
-    /// then, row by row, the border extension and the horizontal pass into
-    /// the band's output rows.
+    /// `TILE` output rows, from the source rows `rows` of their taps: the
+    /// tiled vertical pass into `lines`, then, row by row, the border
+    /// extension and the horizontal pass into rows `first..first + TILE` of
+    /// the band `out`.
     fn filter_tile<S: Sample, T: Sample; const FMA: bool>(
         src: ImageView<'_, S>,
-        y0: usize,
         half: &[f32],
         tile: &[[f32; TILE]],
         border: Border,
         rows: &[usize],
         lines: &mut [f32],
-        out: &mut BandRows<'_, T>,
+        out: &mut ImageMut<'_, T>,
+        first: usize,
     ) {
         let r = half.len() - 1;
         let line_len = src.width() + 2 * r;
         vertical_tile::<S, FMA>(src, r, tile, rows, lines);
         for (i, line) in lines.chunks_exact_mut(line_len).take(TILE).enumerate() {
             extend_line(line, r, border);
-            horizontal::<T, FMA>(line, half, out.row(y0 + i));
+            horizontal::<T, FMA>(line, half, out.row_mut(first + i));
         }
     }
 }
@@ -605,6 +611,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mmpipe_plugin_api::parallel::{Serial, Threads};
     use mmpipe_plugin_api::Image;
     use proptest::prelude::*;
 
@@ -678,7 +685,7 @@ mod tests {
         let stride = w + 5;
         let mut buf = vec![T::default(); stride * h];
         let mut dst = ImageMut::from_slice(&mut buf, w, h, stride);
-        separable_with(isa, &Sequential, src.view(), weights, border, &mut dst).unwrap();
+        separable_with(isa, &Serial, src.view(), weights, border, &mut dst).unwrap();
         dst.as_view().to_image()
     }
 
@@ -725,6 +732,21 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn every_driver_gives_the_same_bits() {
+        // Several bands, tiles and single rows at their ends.
+        let img = Image::from_fn(70, 75, |x, y| noise(y * 70 + x));
+        let weights = gaussian_weights(2.0, 3.0);
+        for border in [Border::Reflect101, Border::Constant(9.0)] {
+            let bits = |par: &dyn Parallel| {
+                let mut out = Image::<f32>::new(70, 75);
+                separable(par, img.view(), &weights, border, &mut out.view_mut()).unwrap();
+                out.pixels().iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&Serial), bits(&Threads::new(3)), "{border:?}");
         }
     }
 

@@ -12,12 +12,11 @@
 //! and [`variance`], and both are measured against OpenCV
 //! (`framework/bench/run-peers.sh`), which is why their inner loops are
 //! compiled for AVX2 as well ([`isa`], the crate's `unsafe`, with the
-//! row-band splitting in [`bands`] and the float-to-integer conversion of
-//! every output pixel in [`kernels`]).
+//! float-to-integer conversion of every output pixel in [`kernels`]). Rows
+//! are cut into bands by the SDK's safe
+//! [`for_each_band`](mmpipe_plugin_api::parallel::for_each_band).
 #![deny(unsafe_code)]
 
-#[allow(unsafe_code)]
-pub mod bands;
 #[allow(unsafe_code)]
 pub mod isa;
 pub mod kernels;
@@ -28,7 +27,7 @@ mod fixtures;
 
 use kernels::{Border, Sample};
 use mmpipe_plugin_api::{
-    AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext,
+    param_enum, params, AnyImage, ImageView, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext,
 };
 use variance::VarSample;
 
@@ -39,11 +38,99 @@ pub const MAX_TRUNCATE: f64 = 100.0;
 /// Largest `variance` window side accepted (pixels).
 pub const MAX_VARIANCE_SIZE: i64 = 65535;
 
+param_enum! {
+    /// How `gaussian` extends the image beyond its border (the kernels'
+    /// [`Border`], whose constant comes from `cval`).
+    pub enum BorderMode {
+        /// `dcb|abcd|cba`.
+        Reflect101 = "reflect101",
+        /// `dcba|abcd|dcba`.
+        Reflect = "reflect",
+        /// `aaa|abcd|ddd`.
+        Replicate = "replicate",
+        /// `cval` outside the image.
+        Constant = "constant",
+    }
+}
+
+impl BorderMode {
+    /// The kernels' border, with `cval` for [`BorderMode::Constant`].
+    pub fn with_cval(self, cval: f64) -> Border {
+        match self {
+            BorderMode::Reflect101 => Border::Reflect101,
+            BorderMode::Reflect => Border::Reflect,
+            BorderMode::Replicate => Border::Replicate,
+            BorderMode::Constant => Border::Constant(cval as f32),
+        }
+    }
+}
+
+param_enum! {
+    /// The format of `gaussian`'s output.
+    pub enum OutputFormat {
+        /// The input's format.
+        Same = "same",
+        /// 8-bit, rounded to nearest and saturated.
+        Gray8 = "gray8",
+        /// 16-bit, rounded to nearest and saturated.
+        Gray16 = "gray16",
+        /// 32-bit float.
+        GrayF32 = "grayf32",
+    }
+}
+
+impl OutputFormat {
+    /// The pixel format of the output for an input of format `input`.
+    pub fn resolve(self, input: PixelFormat) -> PixelFormat {
+        match self {
+            OutputFormat::Same => input,
+            OutputFormat::Gray8 => PixelFormat::Gray8,
+            OutputFormat::Gray16 => PixelFormat::Gray16,
+            OutputFormat::GrayF32 => PixelFormat::GrayF32,
+        }
+    }
+}
+
+params! {
+    /// The parameters of `gaussian`.
+    #[derive(Debug, Clone)]
+    pub struct GaussianParams {
+        /// Standard deviation of the Gaussian
+        #[param(above(0.0), at_most(MAX_SIGMA), unit("px"))]
+        pub sigma: f64 = 1.0,
+        /// Kernel radius in standard deviations: r = floor(truncate * sigma + 0.5), as scipy
+        #[param(above(0.0), at_most(MAX_TRUNCATE), unit("sigma"))]
+        pub truncate: f64 = 3.0,
+        /// Values outside the image: reflect101 = dcb|abcd|cba (OpenCV BORDER_REFLECT_101,
+        /// scipy 'mirror'), reflect = dcba|abcd|dcba (scipy 'reflect'), replicate =
+        /// aaa|abcd|ddd (scipy 'nearest'), constant = `cval`
+        pub border: BorderMode = BorderMode::Reflect101,
+        /// Value outside the image when border = "constant" (ignored otherwise)
+        #[param(unit("grey level"))]
+        pub cval: f64 = 0.0,
+        /// Output format: same = the input's; gray8 and gray16 round to nearest and
+        /// saturate; grayf32 keeps the fraction (what gradient and laplacian want)
+        pub output: OutputFormat = OutputFormat::Same,
+    }
+}
+
+params! {
+    /// The parameters of `variance`.
+    #[derive(Debug, Clone)]
+    pub struct VarianceParams {
+        /// Window side n (odd): the window is n x n, centred on the pixel
+        #[param(odd, range(1, MAX_VARIANCE_SIZE), unit("px"))]
+        pub size: u16 = 3,
+    }
+}
+
 /// `gaussian`: separable Gaussian smoothing.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Gaussian;
 
 impl Operator for Gaussian {
+    type Params = GaussianParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("gaussian", "Gaussian smoothing (separable, sampled kernel)")
             .description(
@@ -67,86 +154,13 @@ impl Operator for Gaussian {
                     .format_param("output")
                     .doc("Smoothed image, same size; its format is set by `output`"),
             )
-            .param(
-                ParamSpec::positive_float("sigma", 0.0, Some(MAX_SIGMA))
-                    .default(1.0)
-                    .unit("px")
-                    .doc("Standard deviation of the Gaussian"),
-            )
-            .param(
-                ParamSpec::positive_float("truncate", 0.0, Some(MAX_TRUNCATE))
-                    .default(3.0)
-                    .unit("sigma")
-                    .doc("Kernel radius in standard deviations: r = floor(truncate * sigma + 0.5), as scipy"),
-            )
-            .param(
-                ParamSpec::enumeration("border", &["reflect101", "reflect", "replicate", "constant"])
-                    .default("reflect101")
-                    .doc(
-                        "Values outside the image: reflect101 = dcb|abcd|cba (OpenCV BORDER_REFLECT_101, \
-                         scipy 'mirror'), reflect = dcba|abcd|dcba (scipy 'reflect'), replicate = \
-                         aaa|abcd|ddd (scipy 'nearest'), constant = `cval`",
-                    ),
-            )
-            .param(
-                ParamSpec::float("cval", None, None)
-                    .default(0.0)
-                    .unit("grey level")
-                    .doc("Value outside the image when border = \"constant\" (ignored otherwise)"),
-            )
-            .param(
-                ParamSpec::enumeration("output", &["same", "gray8", "gray16", "grayf32"])
-                    .default("same")
-                    .doc(
-                        "Output format: same = the input's; gray8 and gray16 round to nearest and \
-                         saturate; grayf32 keeps the fraction (what gradient and laplacian want)",
-                    ),
-            )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let sigma = ctx.f64("sigma")?;
-        if !(sigma > 0.0 && sigma <= MAX_SIGMA) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `sigma` must satisfy 0 < sigma <= {MAX_SIGMA}, got {sigma}"
-            )));
-        }
-        let truncate = ctx.f64("truncate")?;
-        if !(truncate > 0.0 && truncate <= MAX_TRUNCATE) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `truncate` must satisfy 0 < truncate <= {MAX_TRUNCATE}, got {truncate}"
-            )));
-        }
-        let border = match ctx.str("border")? {
-            "reflect101" => Border::Reflect101,
-            "reflect" => Border::Reflect,
-            "replicate" => Border::Replicate,
-            "constant" => {
-                let cval = ctx.f64("cval")?;
-                if !cval.is_finite() {
-                    return Err(OpError::invalid_param(format!(
-                        "parameter `cval` must be finite, got {cval}"
-                    )));
-                }
-                Border::Constant(cval as f32)
-            }
-            other => {
-                return Err(OpError::invalid_param(format!(
-                    "parameter `border` must be one of \"reflect101\", \"reflect\", \"replicate\", \
-                     \"constant\", got \"{other}\""
-                )))
-            }
-        };
-        let weights = kernels::gaussian_weights(sigma, truncate);
+    fn run(&self, ctx: &RunContext<'_>, params: &GaussianParams) -> Result<(), OpError> {
+        let border = params.border.with_cval(params.cval);
+        let weights = kernels::gaussian_weights(params.sigma, params.truncate);
         let input = ctx.image("image")?;
-        let output = match ctx.str("output")? {
-            "same" => input.format(),
-            name => PixelFormat::from_name(name).ok_or_else(|| {
-                OpError::invalid_param(format!(
-                    "parameter `output` must be one of \"same\", \"gray8\", \"gray16\", \"grayf32\", got \"{name}\""
-                ))
-            })?,
-        };
+        let output = params.output.resolve(input.format());
         match input {
             AnyImage::Gray8(src) => smooth(ctx, src, &weights, border, output),
             AnyImage::Gray16(src) => smooth(ctx, src, &weights, border, output),
@@ -185,6 +199,8 @@ fn smooth_into<S: Sample, T: Sample>(
 pub struct Variance;
 
 impl Operator for Variance {
+    type Params = VarianceParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "variance",
@@ -209,26 +225,14 @@ impl Operator for Variance {
                 .same_size_as("image")
                 .doc("Local variance, same size, grayf32, in squared grey levels"),
         )
-        .param(
-            ParamSpec::int("size", Some(1), Some(MAX_VARIANCE_SIZE))
-                .default(3)
-                .unit("px")
-                .doc("Window side n (odd): the window is n x n, centred on the pixel"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let size = ctx.i64("size")?;
-        if !(1..=MAX_VARIANCE_SIZE).contains(&size) || size % 2 == 0 {
-            return Err(OpError::invalid_param(format!(
-                "parameter `size` must be an odd integer with 1 <= size <= {MAX_VARIANCE_SIZE} (the window \
-                 is centred on the pixel), got {size}"
-            )));
-        }
+    fn run(&self, ctx: &RunContext<'_>, params: &VarianceParams) -> Result<(), OpError> {
+        let size = usize::from(params.size);
         match ctx.image("image")? {
-            AnyImage::Gray8(src) => local_variance(ctx, src, size as usize),
-            AnyImage::Gray16(src) => local_variance(ctx, src, size as usize),
-            AnyImage::GrayF32(src) => local_variance(ctx, src, size as usize),
+            AnyImage::Gray8(src) => local_variance(ctx, src, size),
+            AnyImage::Gray16(src) => local_variance(ctx, src, size),
+            AnyImage::GrayF32(src) => local_variance(ctx, src, size),
         }
     }
 }
@@ -253,7 +257,7 @@ mmpipe_plugin_api::export_plugin! {
 mod tests {
     use super::*;
     use mmpipe_plugin_api::testing::{self, TestInput};
-    use mmpipe_plugin_api::{ErrorKind, Image, OwnedImage, Value};
+    use mmpipe_plugin_api::{schema_of, ErrorKind, Image, OwnedImage, Value};
 
     fn run(input: OwnedImage, params: &[(&str, Value)]) -> Result<OwnedImage, OpError> {
         let out = testing::run(&Gaussian, &[("image", TestInput::Image(input))], params)?;
@@ -262,7 +266,7 @@ mod tests {
 
     #[test]
     fn schema_is_documented() {
-        let s = Gaussian.schema();
+        let s = schema_of(&Gaussian);
         assert!(!s.description.is_empty());
         assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
         assert!(s.params.iter().all(|p| !p.doc.is_empty()));
@@ -358,11 +362,16 @@ mod tests {
 
     #[test]
     fn variance_schema_is_documented() {
-        let s = Variance.schema();
+        let s = schema_of(&Variance);
         assert!(!s.description.is_empty());
         assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
         assert!(s.params.iter().all(|p| !p.doc.is_empty()));
-        assert_eq!(s.find_param("size").unwrap().default, Some(Value::Int(3)));
+        let size = s.find_param("size").unwrap();
+        assert_eq!(size.default, Some(Value::Int(3)));
+        assert_eq!(
+            size.ty.describe_constraint("size").as_deref(),
+            Some("1 <= size <= 65535, size odd")
+        );
     }
 
     #[test]
@@ -383,28 +392,55 @@ mod tests {
 
     #[test]
     fn variance_refuses_even_and_out_of_range_sizes() {
-        for size in [0, 2, 4, -3, MAX_VARIANCE_SIZE + 2] {
+        for size in [0, 2, 4, -3, MAX_VARIANCE_SIZE + 1, MAX_VARIANCE_SIZE + 2] {
             let err = run_variance(Image::<u8>::new(4, 4).into(), size).unwrap_err();
             assert_eq!(err.kind, ErrorKind::InvalidParam, "size {size}");
-            assert!(err.message.contains("odd"), "{}", err.message);
+            assert_eq!(err.message, format!("parameter `size` = {size} is out of range"));
         }
+        let out = run_variance(Image::<u8>::new(4, 4).into(), MAX_VARIANCE_SIZE).unwrap();
+        assert!(out.pixels().iter().all(|&v| v == 0.0));
     }
 
     #[test]
     fn bad_parameters_are_refused() {
         let img = || OwnedImage::from(Image::<u8>::new(4, 4));
-        for (name, v) in [
-            ("sigma", 0.0),
-            ("sigma", -1.0),
-            ("sigma", f64::NAN),
-            ("truncate", 0.0),
-            ("sigma", 1e9),
+        let refused = |params: &[(&str, Value)]| {
+            let err = run(img(), params).unwrap_err();
+            assert_eq!(err.kind, ErrorKind::InvalidParam, "{params:?}");
+            err.message
+        };
+        for (name, v, text) in [
+            ("sigma", 0.0, "0.0"),
+            ("sigma", -1.0, "-1.0"),
+            ("sigma", 1e9, "1000000000.0"),
+            ("truncate", 0.0, "0.0"),
+            ("truncate", 100.5, "100.5"),
         ] {
-            let err = run(img(), &[(name, v.into())]).unwrap_err();
-            assert_eq!(err.kind, ErrorKind::InvalidParam, "{name}={v}");
-            assert!(err.message.contains(name));
+            assert_eq!(
+                refused(&[(name, v.into())]),
+                format!("parameter `{name}` = {text} is out of range")
+            );
         }
-        let err = run(img(), &[("border", "wrap".into())]).unwrap_err();
-        assert_eq!(err.kind, ErrorKind::InvalidParam);
+        for (name, v) in [("sigma", f64::NAN), ("cval", f64::INFINITY)] {
+            let message = refused(&[(name, v.into())]);
+            assert!(
+                message.starts_with(&format!("parameter `{name}` must be a finite number")),
+                "{message}"
+            );
+        }
+        assert_eq!(
+            refused(&[("border", "wrap".into())]),
+            "parameter `border` cannot be \"wrap\""
+        );
+        assert_eq!(
+            refused(&[("output", "gray32".into())]),
+            "parameter `output` cannot be \"gray32\""
+        );
+        // The largest values allowed run.
+        let params = [
+            ("sigma", Value::from(MAX_SIGMA)),
+            ("truncate", Value::from(0.001)),
+        ];
+        assert!(run(img(), &params).is_ok());
     }
 }

@@ -31,8 +31,8 @@
 //! holding a NaN or an infinity gives NaN (as `numpy.var` would), counted
 //! per column so that later windows are unaffected.
 
-use crate::bands::{BandDriver, BandRows};
 use crate::isa::{multiversion, Isa};
+use mmpipe_plugin_api::parallel::{for_each_band, Parallel};
 use mmpipe_plugin_api::{ImageMut, ImageView, OpError, Pixel};
 
 /// Largest window side for which 8-bit images take the exact integer path
@@ -85,19 +85,19 @@ impl VarSample for f32 {
 
 /// Local variance of `src` over `size × size` windows (odd `size`), clipped
 /// at the border, into `dst` (same size).
-pub fn local_variance<S: VarSample, D: BandDriver>(
-    driver: &D,
+pub fn local_variance<S: VarSample, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, S>,
     size: usize,
     dst: &mut ImageMut<'_, f32>,
 ) -> Result<(), OpError> {
-    local_variance_with(Isa::detect(), driver, src, size, dst)
+    local_variance_with(Isa::detect(), par, src, size, dst)
 }
 
 /// [`local_variance`] with the instruction set chosen by the caller.
-pub fn local_variance_with<S: VarSample, D: BandDriver>(
+pub fn local_variance_with<S: VarSample, P: Parallel + ?Sized>(
     isa: Isa,
-    driver: &D,
+    par: &P,
     src: ImageView<'_, S>,
     size: usize,
     dst: &mut ImageMut<'_, f32>,
@@ -114,9 +114,9 @@ pub fn local_variance_with<S: VarSample, D: BandDriver>(
     let band = BAND_ROWS.max(size);
     match S::as_u8(src) {
         Some(src8) if size <= MAX_INTEGER_SIZE => {
-            driver.for_each_band(dst, band, |range, rows| band_u8(isa, src8, size / 2, range, rows))
+            for_each_band(par, dst, band, |y0, rows| band_u8(isa, src8, size / 2, y0, rows))
         }
-        _ => driver.for_each_band(dst, band, |range, rows| band_f64(isa, src, size / 2, range, rows)),
+        _ => for_each_band(par, dst, band, |y0, rows| band_f64(isa, src, size / 2, y0, rows)),
     }
 }
 
@@ -333,14 +333,10 @@ struct BandU8 {
     sums: Vec<u64>,
 }
 
-/// One band of an 8-bit image (exact integer sums).
-fn band_u8(
-    isa: Isa,
-    src: ImageView<'_, u8>,
-    h: usize,
-    range: std::ops::Range<usize>,
-    rows: &mut BandRows<'_, f32>,
-) {
+/// One band of an 8-bit image (exact integer sums): the output rows from
+/// `y0`, written into the band `rows`.
+fn band_u8(isa: Isa, src: ImageView<'_, u8>, h: usize, y0: usize, rows: &mut ImageMut<'_, f32>) {
+    let range = y0..y0 + rows.height();
     let (w, height) = (src.width(), src.height());
     let l = Layout::new(w, h);
     let mut st = BandU8 {
@@ -359,7 +355,7 @@ fn band_u8(
             update_u8(isa, &mut st.c[cols.clone()], add, sub);
         }
         let (lo, hi) = clipped(y, h, height);
-        row_u8(isa, l, &st.c, &mut st.sums, hi - lo, rows.row(y));
+        row_u8(isa, l, &st.c, &mut st.sums, hi - lo, rows.row_mut(y - y0));
     }
 }
 
@@ -469,14 +465,16 @@ struct BandF64 {
     snf: Vec<u32>,
 }
 
-/// One band of any image (`f64` sums of deviations from the band's shift).
+/// One band of any image (`f64` sums of deviations from the band's shift):
+/// the output rows from `y0`, written into the band `rows`.
 fn band_f64<S: VarSample>(
     isa: Isa,
     src: ImageView<'_, S>,
     h: usize,
-    range: std::ops::Range<usize>,
-    rows: &mut BandRows<'_, f32>,
+    y0: usize,
+    rows: &mut ImageMut<'_, f32>,
 ) {
+    let range = y0..y0 + rows.height();
     let (w, height) = (src.width(), src.height());
     let l = Layout::new(w, h);
     let mut st = BandF64 {
@@ -511,14 +509,21 @@ fn band_f64<S: VarSample>(
             update(&mut st, add, sub);
         }
         let (lo, hi) = clipped(y, h, height);
-        row_f64(isa, l, &mut st, hi - lo, S::MAY_BE_NONFINITE, rows.row(y));
+        row_f64(
+            isa,
+            l,
+            &mut st,
+            hi - lo,
+            S::MAY_BE_NONFINITE,
+            rows.row_mut(y - y0),
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernels::Sequential;
+    use mmpipe_plugin_api::parallel::{Serial, Threads};
     use mmpipe_plugin_api::Image;
     use proptest::prelude::*;
 
@@ -554,7 +559,7 @@ mod tests {
         let stride = w + 3;
         let mut buf = vec![-1.0f32; stride * h];
         let mut dst = ImageMut::from_slice(&mut buf, w, h, stride);
-        local_variance_with(isa, &Sequential, src.view(), size, &mut dst).unwrap();
+        local_variance_with(isa, &Serial, src.view(), size, &mut dst).unwrap();
         dst.as_view().to_image()
     }
 
@@ -671,6 +676,35 @@ mod tests {
         let img = Image::from_fn(9, 300, |x, y| ((x * 31 + y * y) % 256) as u8);
         for n in [3, 65, 129] {
             check(&img, n, 1e-6).unwrap();
+        }
+    }
+
+    #[test]
+    fn every_driver_gives_the_same_bits() {
+        // Several bands of both paths, windows taller than a band included.
+        let img = Image::from_fn(23, 200, |x, y| ((x * 31 + y * y) % 256) as u8);
+        let f = Image::from_vec(
+            23,
+            200,
+            img.pixels().iter().map(|&v| f32::from(v) * 0.5 - 9.0).collect(),
+        );
+        for n in [3, 65, 301] {
+            let bits = |par: &dyn Parallel, u8_input: bool| {
+                let mut out = Image::<f32>::new(23, 200);
+                if u8_input {
+                    local_variance(par, img.view(), n, &mut out.view_mut()).unwrap();
+                } else {
+                    local_variance(par, f.view(), n, &mut out.view_mut()).unwrap();
+                }
+                out.pixels().iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            };
+            for u8_input in [true, false] {
+                assert_eq!(
+                    bits(&Serial, u8_input),
+                    bits(&Threads::new(3), u8_input),
+                    "n = {n}"
+                );
+            }
         }
     }
 

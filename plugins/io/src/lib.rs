@@ -22,17 +22,40 @@ pub mod raster;
 
 use image::DynamicImage;
 use mmpipe_plugin_api::{
-    AnyImage, ErrorKind, OpError, OpSchema, Operator, ParamSpec, ParamType, Pixel, PixelFormat, PortSpec,
-    RunContext,
+    param_enum, params, AnyImage, CheckContext, ErrorKind, InputPath, OpError, OpSchema, Operator,
+    OutputPath, ParamEnum, ParamError, Pixel, PixelFormat, PortSpec, RunContext,
 };
 use raster::{FileFormat, Sniffed};
 use std::io::{BufReader, Read};
+
+param_enum! {
+    /// What `load` does with colour files.
+    pub enum Gray {
+        /// Converts them with Rec. 601 luma.
+        Luma = "luma",
+        /// Refuses them.
+        Error = "error",
+    }
+}
+
+params! {
+    /// Parameters of `load`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct LoadParams {
+        /// File to read (relative to the pipeline file)
+        pub path: InputPath,
+        /// What to do with colour files: luma = convert with Rec. 601 luma; error = refuse them
+        pub gray: Gray = Gray::Luma,
+    }
+}
 
 /// `load`: reads an image file as a grey image.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Load;
 
 impl Operator for Load {
+    type Params = LoadParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "load",
@@ -52,27 +75,11 @@ impl Operator for Load {
             PortSpec::image("image", &PixelFormat::ALL)
                 .doc("The image: gray8, gray16 or grayf32 depending on the file"),
         )
-        .param(
-            ParamSpec::new("path", ParamType::InputPath).doc("File to read (relative to the pipeline file)"),
-        )
-        .param(
-            ParamSpec::enumeration("gray", &["luma", "error"])
-                .default("luma")
-                .doc("What to do with colour files: luma = convert with Rec. 601 luma; error = refuse them"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let path = ctx.str("path")?;
-        let allow_colour = match ctx.str("gray")? {
-            "luma" => true,
-            "error" => false,
-            other => {
-                return Err(OpError::invalid_param(format!(
-                    "parameter `gray` must be \"luma\" or \"error\", got \"{other}\""
-                )))
-            }
-        };
+    fn run(&self, ctx: &RunContext<'_>, p: &LoadParams) -> Result<(), OpError> {
+        let path = p.path.as_str();
+        let allow_colour = p.gray == Gray::Luma;
         match detect(path)? {
             FileFormat::Npy => load_npy(ctx, path),
             format => {
@@ -198,11 +205,95 @@ fn emit_dynamic(
     }
 }
 
+param_enum! {
+    /// The file format `save` writes.
+    pub enum SaveFormat {
+        /// From the path's extension.
+        Auto = "auto",
+        /// PNG.
+        Png = "png",
+        /// Binary PGM (`P5`).
+        Pgm = "pgm",
+        /// TIFF.
+        Tiff = "tiff",
+        /// NumPy `.npy`.
+        Npy = "npy",
+    }
+}
+
+param_enum! {
+    /// The element type of a `.npy` file `save` writes.
+    pub enum NpyDtype {
+        /// `|u1`, `<u2` or `<f4` by image format.
+        Same = "same",
+        /// 32-bit float, `<f4`.
+        F4 = "f4",
+        /// 64-bit float, `<f8`.
+        F8 = "f8",
+    }
+}
+
+params! {
+    /// Parameters of `save`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct SaveParams {
+        /// File to write (relative to the output folder); replaced atomically if it exists
+        pub path: OutputPath,
+        /// File format; auto = from the extension (.png, .pgm/.pnm, .tif/.tiff, .npy),
+        /// otherwise the named format whatever the extension
+        pub format: SaveFormat = SaveFormat::Auto,
+        /// Element type of a .npy file: same = |u1, <u2 or <f4 by image format; f4 / f8
+        /// = convert to 32- / 64-bit float (only with the npy format)
+        pub npy_dtype: NpyDtype = NpyDtype::Same,
+    }
+    fn check(&self, _ctx: &CheckContext<'_>) -> Result<(), ParamError> {
+        let path = self.path.as_str();
+        let Some(format) = self.file_format() else {
+            return Err(ParamError::invalid(
+                "path",
+                format!(
+                    "cannot tell the format of `{path}` from its extension; use one of {} or set `format`",
+                    raster::SAVE_EXTENSIONS
+                ),
+            ));
+        };
+        if self.npy_dtype != NpyDtype::Same && format != FileFormat::Npy {
+            return Err(ParamError::invalid(
+                "npy_dtype",
+                format!(
+                    "npy_dtype = \"{}\" applies only to .npy files, but `{path}` is saved as {}",
+                    self.npy_dtype.name(),
+                    format.name()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl SaveParams {
+    /// The format the file is written in: the named one, or for `auto` the
+    /// one the path's extension names (`None` when it names none).
+    pub fn file_format(&self) -> Option<FileFormat> {
+        match self.format {
+            SaveFormat::Auto => raster::extension(self.path.as_str())
+                .as_deref()
+                .and_then(raster::save_format_from_extension),
+            SaveFormat::Png => Some(FileFormat::Png),
+            SaveFormat::Pgm => Some(FileFormat::Pnm),
+            SaveFormat::Tiff => Some(FileFormat::Tiff),
+            SaveFormat::Npy => Some(FileFormat::Npy),
+        }
+    }
+}
+
 /// `save`: writes an image to a file, atomically through the host.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Save;
 
 impl Operator for Save {
+    type Params = SaveParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("save", "Writes an image to a file (PNG, PGM, TIFF or NPY)")
             .description(
@@ -213,90 +304,39 @@ impl Operator for Save {
                  |u1, gray16 as <u2, grayf32 as <f4, or any of them widened with npy_dtype.",
             )
             .input(PortSpec::image("image", &PixelFormat::ALL).doc("Image to write"))
-            .param(
-                ParamSpec::new("path", ParamType::OutputPath)
-                    .doc("File to write (relative to the output folder); replaced atomically if it exists"),
-            )
-            .param(
-                ParamSpec::enumeration("format", &["auto", "png", "pgm", "tiff", "npy"])
-                    .default("auto")
-                    .doc(
-                        "File format; auto = from the extension (.png, .pgm/.pnm, .tif/.tiff, .npy), \
-                         otherwise the named format whatever the extension",
-                    ),
-            )
-            .param(
-                ParamSpec::enumeration("npy_dtype", &["same", "f4", "f8"])
-                    .default("same")
-                    .doc(
-                        "Element type of a .npy file: same = |u1, <u2 or <f4 by image format; f4 / f8 \
-                         = convert to 32- / 64-bit float (only with the npy format)",
-                    ),
-            )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let path = ctx.str("path")?;
-        let format = match ctx.str("format")? {
-            "auto" => {
-                let ext = raster::extension(path);
-                ext.as_deref()
-                    .and_then(raster::save_format_from_extension)
-                    .ok_or_else(|| {
-                        OpError::invalid_param(format!(
-                            "cannot tell the format of `{path}` from its extension; use one of {} or set \
-                         `format`",
-                            raster::SAVE_EXTENSIONS
-                        ))
-                    })?
-            }
-            "png" => FileFormat::Png,
-            "pgm" => FileFormat::Pnm,
-            "tiff" => FileFormat::Tiff,
-            "npy" => FileFormat::Npy,
-            other => {
-                return Err(OpError::invalid_param(format!(
-                    "parameter `format` must be one of \"auto\", \"png\", \"pgm\", \"tiff\", \"npy\", got \
-                     \"{other}\""
-                )))
-            }
-        };
-        let npy_dtype = ctx.str("npy_dtype")?;
-        if npy_dtype != "same" && format != FileFormat::Npy {
-            return Err(OpError::invalid_param(format!(
-                "npy_dtype = \"{npy_dtype}\" applies only to .npy files, but `{path}` is saved as {}",
-                format.name()
-            )));
-        }
+    fn run(&self, ctx: &RunContext<'_>, p: &SaveParams) -> Result<(), OpError> {
+        // `SaveParams::check` has refused every path whose format is unknown.
+        let format = p
+            .file_format()
+            .ok_or_else(|| OpError::internal("the save format was not checked"))?;
         let img = ctx.image("image")?;
         let bytes = match format {
             FileFormat::Png => raster::encode_png(&img)?,
             FileFormat::Pnm => raster::encode_pgm(&img)?,
             FileFormat::Tiff => raster::encode_tiff(&img)?,
-            FileFormat::Npy => encode_npy(&img, npy_dtype)?,
+            FileFormat::Npy => encode_npy(&img, p.npy_dtype),
             FileFormat::Jpeg => return Err(OpError::internal("JPEG is not a save format")),
         };
-        ctx.write_file(path, &bytes)
+        ctx.write_file(p.path.as_str(), &bytes)
     }
 }
 
-fn encode_npy(img: &AnyImage<'_>, dtype: &str) -> Result<Vec<u8>, OpError> {
+fn encode_npy(img: &AnyImage<'_>, dtype: NpyDtype) -> Vec<u8> {
     let (w, h) = (img.width(), img.height());
-    Ok(match (dtype, img) {
-        ("same", AnyImage::Gray8(v)) => npy::encode(w, h, v.rows().flatten().copied()),
-        ("same", AnyImage::Gray16(v)) => npy::encode(w, h, v.rows().flatten().copied()),
-        ("same" | "f4", AnyImage::GrayF32(v)) => npy::encode(w, h, v.rows().flatten().copied()),
-        ("f4", AnyImage::Gray8(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f32::from(p))),
-        ("f4", AnyImage::Gray16(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f32::from(p))),
-        ("f8", AnyImage::Gray8(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f64::from(p))),
-        ("f8", AnyImage::Gray16(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f64::from(p))),
-        ("f8", AnyImage::GrayF32(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f64::from(p))),
-        (other, _) => {
-            return Err(OpError::invalid_param(format!(
-                "parameter `npy_dtype` must be \"same\", \"f4\" or \"f8\", got \"{other}\""
-            )))
+    match (dtype, img) {
+        (NpyDtype::Same, AnyImage::Gray8(v)) => npy::encode(w, h, v.rows().flatten().copied()),
+        (NpyDtype::Same, AnyImage::Gray16(v)) => npy::encode(w, h, v.rows().flatten().copied()),
+        (NpyDtype::Same | NpyDtype::F4, AnyImage::GrayF32(v)) => {
+            npy::encode(w, h, v.rows().flatten().copied())
         }
-    })
+        (NpyDtype::F4, AnyImage::Gray8(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f32::from(p))),
+        (NpyDtype::F4, AnyImage::Gray16(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f32::from(p))),
+        (NpyDtype::F8, AnyImage::Gray8(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f64::from(p))),
+        (NpyDtype::F8, AnyImage::Gray16(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f64::from(p))),
+        (NpyDtype::F8, AnyImage::GrayF32(v)) => npy::encode(w, h, v.rows().flatten().map(|&p| f64::from(p))),
+    }
 }
 
 mmpipe_plugin_api::export_plugin! {

@@ -3,7 +3,7 @@
 use super::*;
 use image::ImageEncoder;
 use mmpipe_plugin_api::testing::{self, TestInput, TestOutputs};
-use mmpipe_plugin_api::{Image, OwnedImage, Value};
+use mmpipe_plugin_api::{schema_of, Image, OwnedImage, ParamType, Params, Value};
 use std::path::PathBuf;
 
 /// A fresh scratch directory for one test, removed when dropped.
@@ -70,7 +70,7 @@ fn grayf32() -> Image<f32> {
 
 #[test]
 fn schemas_are_documented() {
-    for s in [Load.schema(), Save.schema()] {
+    for s in [schema_of(&Load), schema_of(&Save)] {
         assert!(!s.description.is_empty());
         assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
         assert!(s.params.iter().all(|p| !p.doc.is_empty()));
@@ -154,7 +154,90 @@ fn save_refusals() {
         e.message
     );
     let e = save(gray8().into(), "f.png", &[("npy_dtype", "f8".into())]).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::InvalidParam);
     assert!(e.message.contains("npy_dtype"), "{}", e.message);
+    let e = save(gray8().into(), "f.png", &[("format", "gif".into())]).unwrap_err();
+    assert_eq!(e.message, "parameter `format` cannot be \"gif\"");
+    let e = save(gray8().into(), "f.npy", &[("npy_dtype", "f2".into())]).unwrap_err();
+    assert_eq!(e.message, "parameter `npy_dtype` cannot be \"f2\"");
+}
+
+fn save_params(path: &str, format: SaveFormat, npy_dtype: NpyDtype) -> SaveParams {
+    SaveParams {
+        path: OutputPath::new(path),
+        format,
+        npy_dtype,
+    }
+}
+
+/// The rules between `path`, `format` and `npy_dtype`, as `mmpipe validate`
+/// sees them (no image needed); `None` = accepted.
+#[test]
+fn save_checks_its_parameters_before_running() {
+    let schema = schema_of(&Save);
+    let ctx = CheckContext::new(&schema, &[true]);
+    let check = |path: &str, format, dtype| save_params(path, format, dtype).check(&ctx).err();
+    for (path, format, dtype) in [
+        ("a.png", SaveFormat::Auto, NpyDtype::Same),
+        ("a.TIF", SaveFormat::Auto, NpyDtype::Same),
+        ("a.npy", SaveFormat::Auto, NpyDtype::F8),
+        ("a.jpg", SaveFormat::Png, NpyDtype::Same),
+        ("noext", SaveFormat::Npy, NpyDtype::F4),
+    ] {
+        assert_eq!(check(path, format, dtype), None, "{path}");
+    }
+
+    let e = check("out/a.jpg", SaveFormat::Auto, NpyDtype::Same).unwrap();
+    assert_eq!(e.param, "path");
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "cannot tell the format of `out/a.jpg` from its extension; use one of {} or set `format`",
+            raster::SAVE_EXTENSIONS
+        )
+    );
+    let e = check("noext", SaveFormat::Auto, NpyDtype::Same).unwrap();
+    assert_eq!(e.param, "path");
+
+    let e = check("a.png", SaveFormat::Auto, NpyDtype::F8).unwrap();
+    assert_eq!(e.param, "npy_dtype");
+    assert_eq!(
+        e.to_string(),
+        "npy_dtype = \"f8\" applies only to .npy files, but `a.png` is saved as PNG"
+    );
+    let e = check("a.npy", SaveFormat::Tiff, NpyDtype::F4).unwrap();
+    assert_eq!(
+        e.to_string(),
+        "npy_dtype = \"f4\" applies only to .npy files, but `a.npy` is saved as TIFF"
+    );
+}
+
+#[test]
+fn enum_parameters_keep_their_names_and_defaults() {
+    let load = schema_of(&Load);
+    let gray = load.find_param("gray").unwrap();
+    assert_eq!(gray.ty, ParamType::Enum(vec!["luma".into(), "error".into()]));
+    assert_eq!(gray.default, Some(Value::from("luma")));
+    assert_eq!(load.find_param("path").unwrap().ty, ParamType::InputPath);
+    let save = schema_of(&Save);
+    assert_eq!(save.find_param("path").unwrap().ty, ParamType::OutputPath);
+    let format = save.find_param("format").unwrap();
+    assert_eq!(
+        format.ty,
+        ParamType::Enum(["auto", "png", "pgm", "tiff", "npy"].map(String::from).to_vec())
+    );
+    assert_eq!(format.default, Some(Value::from("auto")));
+    let dtype = save.find_param("npy_dtype").unwrap();
+    assert_eq!(
+        dtype.ty,
+        ParamType::Enum(["same", "f4", "f8"].map(String::from).to_vec())
+    );
+    assert_eq!(dtype.default, Some(Value::from("same")));
+    assert_eq!(
+        format.doc,
+        "File format; auto = from the extension (.png, .pgm/.pnm, .tif/.tiff, .npy), otherwise the named \
+         format whatever the extension"
+    );
 }
 
 #[test]

@@ -1,42 +1,18 @@
 //! Morphology kernels on a deterministic 4096 × 4096 image, single-threaded
-//! and on every core (a scoped-thread driver standing in for the host's
-//! pool; operators themselves never start threads).
+//! and on every core (the SDK's scoped-thread driver standing in for the
+//! host's pool; operators themselves never start threads).
 //!
 //! `cargo bench -p mmpipe-morphology`; medians are in
 //! `target/criterion/<group>/<bench>/new/estimates.json`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use mmpipe_morphology::kernels::{self, Driver, Sequential};
-use mmpipe_plugin_api::{Image, OpError, StructuringElement};
+use mmpipe_morphology::kernels;
+use mmpipe_plugin_api::parallel::{Serial, Threads};
+use mmpipe_plugin_api::{Image, StructuringElement};
 use std::hint::black_box;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 const SIZE: usize = 4096;
-
-/// Runs items on `n` scoped threads pulling from a shared counter.
-struct Threads(usize);
-
-impl Driver for Threads {
-    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
-    where
-        F: Fn(usize) + Sync,
-    {
-        let next = AtomicUsize::new(0);
-        std::thread::scope(|s| {
-            for _ in 0..self.0 {
-                s.spawn(|| loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= n {
-                        break;
-                    }
-                    f(i);
-                });
-            }
-        });
-        Ok(())
-    }
-}
 
 /// SplitMix64: a reproducible noise image.
 fn noise_u8() -> Image<u8> {
@@ -64,10 +40,6 @@ fn config() -> Criterion {
         .measurement_time(Duration::from_secs(2))
 }
 
-fn threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
 /// Benchmarks `run(parallel)` with one thread and with every core.
 fn bench_pair(c: &mut Criterion, name: &str, mut run: impl FnMut(bool)) {
     let mut g = c.benchmark_group(name);
@@ -80,7 +52,7 @@ fn bench_pair(c: &mut Criterion, name: &str, mut run: impl FnMut(bool)) {
 fn erode_dilate(c: &mut Criterion) {
     let img = noise_u8();
     let imgf = Image::from_vec(SIZE, SIZE, img.pixels().iter().map(|&p| f32::from(p)).collect());
-    let all = Threads(threads());
+    let all = Threads::available();
     let mut out = Image::<u8>::new(SIZE, SIZE);
     for (name, text, erosion) in [
         ("erode_u8_3x3", "square:3", true),
@@ -93,9 +65,9 @@ fn erode_dilate(c: &mut Criterion) {
             let mut dst = out.view_mut();
             let src = black_box(img.view());
             match (erosion, parallel) {
-                (true, false) => kernels::erode(&Sequential, src, &s, &mut dst),
+                (true, false) => kernels::erode(&Serial, src, &s, &mut dst),
                 (true, true) => kernels::erode(&all, src, &s, &mut dst),
-                (false, false) => kernels::dilate(&Sequential, src, &s, &mut dst),
+                (false, false) => kernels::dilate(&Serial, src, &s, &mut dst),
                 (false, true) => kernels::dilate(&all, src, &s, &mut dst),
             }
             .unwrap();
@@ -110,7 +82,7 @@ fn erode_dilate(c: &mut Criterion) {
             if parallel {
                 kernels::erode(&all, src, &s, &mut dst)
             } else {
-                kernels::erode(&Sequential, src, &s, &mut dst)
+                kernels::erode(&Serial, src, &s, &mut dst)
             }
             .unwrap();
         });
@@ -120,7 +92,7 @@ fn erode_dilate(c: &mut Criterion) {
 fn gradient_laplacian(c: &mut Criterion) {
     let img = noise_u8();
     let imgf = Image::from_vec(SIZE, SIZE, img.pixels().iter().map(|&p| f32::from(p)).collect());
-    let all = Threads(threads());
+    let all = Threads::available();
     let s = se("square:3");
     let mut rho = Image::<f32>::new(SIZE, SIZE);
     let mut lap = Image::<f32>::new(SIZE, SIZE);
@@ -130,7 +102,7 @@ fn gradient_laplacian(c: &mut Criterion) {
         if parallel {
             kernels::gradient_laplacian(&all, src, &s, &mut r, &mut l)
         } else {
-            kernels::gradient_laplacian(&Sequential, src, &s, &mut r, &mut l)
+            kernels::gradient_laplacian(&Serial, src, &s, &mut r, &mut l)
         }
         .unwrap();
     });
@@ -140,7 +112,7 @@ fn gradient_laplacian(c: &mut Criterion) {
         if parallel {
             kernels::gradient_laplacian(&all, src, &s, &mut r, &mut l)
         } else {
-            kernels::gradient_laplacian(&Sequential, src, &s, &mut r, &mut l)
+            kernels::gradient_laplacian(&Serial, src, &s, &mut r, &mut l)
         }
         .unwrap();
     });

@@ -5,10 +5,11 @@
 //! erosion and dilation computed by this plugin and passed on the shared
 //! `dilation` / `erosion` ports, as the MGT flow does.
 
+use crate::tests::AnyOp;
 use crate::{Dilate, Erode, Gradient, Laplacian};
 use mmpipe_oracle::{case_id, compare_images, load_expected, load_input, params, Fixtures, Grid};
-use mmpipe_plugin_api::testing::{self, TestInput};
-use mmpipe_plugin_api::{Operator, Value};
+use mmpipe_plugin_api::testing::TestInput;
+use mmpipe_plugin_api::Value;
 use serde_json::Value as Json;
 
 /// The operators with oracle cases.
@@ -26,7 +27,7 @@ enum Route {
 
 /// Runs one case; `Ok` is the largest difference, `Err` describes the mismatch.
 fn run_case(fx: &Fixtures, case: &Json, route: Route) -> Result<f64, String> {
-    let op: &dyn Operator = match case["op"].as_str() {
+    let op: &dyn AnyOp = match case["op"].as_str() {
         Some("erode") => &Erode,
         Some("dilate") => &Dilate,
         Some("gradient") => &Gradient,
@@ -38,8 +39,9 @@ fn run_case(fx: &Fixtures, case: &Json, route: Route) -> Result<f64, String> {
     let params: Vec<(&str, Value)> = params.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
     let mut inputs = vec![("image", TestInput::Image(input.clone()))];
     if route == Route::Shared {
-        for (port, producer) in [("dilation", &Dilate as &dyn Operator), ("erosion", &Erode)] {
-            let out = testing::run(producer, &[("image", TestInput::Image(input.clone()))], &params)
+        for (port, producer) in [("dilation", &Dilate as &dyn AnyOp), ("erosion", &Erode)] {
+            let out = producer
+                .call(&[("image", TestInput::Image(input.clone()))], &params)
                 .map_err(|e| format!("{port}: {e}"))?;
             inputs.push((port, TestInput::Image(out.image("image").clone())));
         }
@@ -48,7 +50,7 @@ fn run_case(fx: &Fixtures, case: &Json, route: Route) -> Result<f64, String> {
             inputs.remove(0);
         }
     }
-    let out = testing::run(op, &inputs, &params).map_err(|e| e.to_string())?;
+    let out = op.call(&inputs, &params).map_err(|e| e.to_string())?;
     let expected = load_expected(&fx.expected_path(case)?)?;
     compare_images(&Grid::of(out.image("image")), &expected, case)
 }

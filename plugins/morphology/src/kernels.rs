@@ -27,11 +27,11 @@
 //! # Strategy
 //!
 //! Output rows are cut into bands of consecutive rows (fixed by the image
-//! height and the SE, never by the thread count); a [`Driver`] runs the bands,
-//! in parallel on the host's pool or in a plain loop. Within a band, rows are
-//! produced top to bottom by a small state machine, so a sliding window over
-//! rows costs O(1) per row. Band state (row buffers) is pooled and reused
-//! across the bands of a call.
+//! height and the SE, never by the thread count); a [`Parallel`] driver runs
+//! the bands ([`for_each_band`]), in parallel on the host's pool or in a plain
+//! loop. Within a band, rows are produced top to bottom by a small state
+//! machine, so a sliding window over rows costs O(1) per row. Band state (row
+//! buffers) is pooled and reused across the bands of a call.
 //!
 //! * Rectangles (`square:n`, `rect:WxH`, all-ones matrices) are separable and
 //!   fused: for every output row the vertical extremum goes into a row buffer
@@ -101,9 +101,8 @@
 //! unspecified, but fixed for a given image and SE (never dependent on
 //! threads).
 
-use mmpipe_plugin_api::{
-    AnyImage, Image, ImageMut, ImageView, OpError, Pixel, RunContext, SeShape, StructuringElement,
-};
+use mmpipe_plugin_api::parallel::{for_each_band, for_each_band2, Parallel};
+use mmpipe_plugin_api::{AnyImage, Image, ImageMut, ImageView, OpError, Pixel, SeShape, StructuringElement};
 use std::marker::PhantomData;
 use std::sync::Mutex;
 
@@ -458,86 +457,8 @@ impl<T: MorphPixel> RowSink<T> {
 }
 
 // ---------------------------------------------------------------------------
-// Drivers, bands and pooled band state
+// Pooled band state
 // ---------------------------------------------------------------------------
-
-/// Runs independent work items: in parallel on the host's pool
-/// ([`RunContext`]) or in a plain loop ([`Sequential`]; tests, benchmarks).
-/// Items are bands of rows fixed before the call, so results never depend on
-/// the driver.
-pub trait Driver {
-    /// Calls `f(i)` exactly once for every `i` in `0..n`, in any order,
-    /// possibly concurrently.
-    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
-    where
-        F: Fn(usize) + Sync;
-}
-
-impl Driver for RunContext<'_> {
-    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
-    where
-        F: Fn(usize) + Sync,
-    {
-        self.parallel_for(n, 1, |range| range.for_each(&f))
-    }
-}
-
-/// Runs every item in order on the calling thread.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Sequential;
-
-impl Driver for Sequential {
-    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
-    where
-        F: Fn(usize) + Sync,
-    {
-        (0..n).for_each(f);
-        Ok(())
-    }
-}
-
-/// Calls `f(first_row, band)` for every band of `band_rows` rows of `img`.
-fn for_bands<T, D, F>(driver: &D, img: &mut ImageMut<'_, T>, band_rows: usize, f: F) -> Result<(), OpError>
-where
-    T: Pixel,
-    D: Driver,
-    F: Fn(usize, &mut ImageMut<'_, T>) + Sync,
-{
-    let bands: Vec<Mutex<ImageMut<'_, T>>> = img.bands_mut(band_rows).into_iter().map(Mutex::new).collect();
-    driver.for_each(bands.len(), |i| {
-        // Each band is locked exactly once, by its own item.
-        let mut band = bands[i].lock().unwrap_or_else(|e| e.into_inner());
-        f(i * band_rows, &mut band);
-    })
-}
-
-/// [`for_bands`] over two images of the same height, band by band.
-fn for_bands2<A, B, D, F>(
-    driver: &D,
-    a: &mut ImageMut<'_, A>,
-    b: &mut ImageMut<'_, B>,
-    band_rows: usize,
-    f: F,
-) -> Result<(), OpError>
-where
-    A: Pixel,
-    B: Pixel,
-    D: Driver,
-    F: Fn(usize, &mut ImageMut<'_, A>, &mut ImageMut<'_, B>) + Sync,
-{
-    assert_eq!(a.height(), b.height(), "output heights differ");
-    let bands: Vec<Mutex<(ImageMut<'_, A>, ImageMut<'_, B>)>> = a
-        .bands_mut(band_rows)
-        .into_iter()
-        .zip(b.bands_mut(band_rows))
-        .map(Mutex::new)
-        .collect();
-    driver.for_each(bands.len(), |i| {
-        let mut pair = bands[i].lock().unwrap_or_else(|e| e.into_inner());
-        let (x, y) = &mut *pair;
-        f(i * band_rows, x, y);
-    })
-}
 
 /// Band state reused across the bands of one call, so that row buffers
 /// (a van Herk block is `k` rows) are allocated once per worker, not once
@@ -1218,8 +1139,8 @@ fn check_same_size<A: Pixel, B: Pixel>(src: &ImageView<'_, A>, dst: &ImageMut<'_
 }
 
 /// `dst(p) = O over b in the plan of src(p + b)`.
-fn window<T: MorphPixel, O: Extremum, D: Driver>(
-    driver: &D,
+fn window<T: MorphPixel, O: Extremum, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     plan: &Plan,
     dst: &mut ImageMut<'_, T>,
@@ -1237,7 +1158,7 @@ fn window<T: MorphPixel, O: Extremum, D: Driver>(
     let stream = tuning.streams::<T>(w, h);
     let (up, down) = plan.reach();
     let pool = Pool::new();
-    for_bands(driver, dst, band_rows, |y0, band| {
+    for_each_band(par, dst, band_rows, |y0, band| {
         pool.with(
             || (None, None, RowSink::new(stream, w)),
             |(with_nan, plain, sink)| {
@@ -1258,53 +1179,53 @@ fn window<T: MorphPixel, O: Extremum, D: Driver>(
 
 /// Erosion `ε_B(X)(p) = min_{b ∈ B} X(p + b)` of `src` into `dst` (same
 /// size), outside pixels ignored.
-pub fn erode<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn erode<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
-    window::<T, Min, D>(driver, src, &Plan::new(se), dst, Tuning::default())
+    window::<T, Min, P>(par, src, &Plan::new(se), dst, Tuning::default())
 }
 
 /// Dilation `δ_B(X)(p) = max_{b ∈ B} X(p − b)` of `src` into `dst` (same
 /// size), outside pixels ignored: a window maximum over the reflected SE.
-pub fn dilate<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn dilate<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
-    window::<T, Max, D>(driver, src, &Plan::new(&se.reflected()), dst, Tuning::default())
+    window::<T, Max, P>(par, src, &Plan::new(&se.reflected()), dst, Tuning::default())
 }
 
 /// Opening `γ_B(X) = δ_B(ε_B(X))`: the largest image below `X` made of
 /// translates of `B` (bright details smaller than `B` vanish).
-pub fn opening<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn opening<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
     check_same_size(&src, dst);
     let mut tmp = Image::<T>::new(src.width(), src.height());
-    erode(driver, src, se, &mut tmp.view_mut())?;
-    dilate(driver, tmp.view(), se, dst)
+    erode(par, src, se, &mut tmp.view_mut())?;
+    dilate(par, tmp.view(), se, dst)
 }
 
 /// Closing `φ_B(X) = ε_B(δ_B(X))`: the smallest image above `X` whose
 /// complement is made of translates of `B` (dark details smaller than `B`
 /// vanish).
-pub fn closing<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn closing<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
     check_same_size(&src, dst);
     let mut tmp = Image::<T>::new(src.width(), src.height());
-    dilate(driver, src, se, &mut tmp.view_mut())?;
-    erode(driver, tmp.view(), se, dst)
+    dilate(par, src, se, &mut tmp.view_mut())?;
+    erode(par, tmp.view(), se, dst)
 }
 
 /// Which difference a top-hat takes.
@@ -1317,14 +1238,14 @@ enum HatKind {
 }
 
 /// `dst = x − dst` (white) or `dst − x` (black).
-fn hat<T: MorphPixel, D: Driver>(
-    driver: &D,
+fn hat<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     dst: &mut ImageMut<'_, T>,
     kind: HatKind,
     isa: Isa,
 ) -> Result<(), OpError> {
-    for_bands(driver, dst, MAP_BAND_ROWS, |y0, band| {
+    for_each_band(par, dst, MAP_BAND_ROWS, |y0, band| {
         on_isa!(isa, ops => {
             for i in 0..band.height() {
                 let x = src.row(y0 + i);
@@ -1339,26 +1260,26 @@ fn hat<T: MorphPixel, D: Driver>(
 
 /// White top-hat `X − γ_B(X)` (bright details smaller than `B`). Never
 /// negative, because the opening lies below `X`.
-pub fn tophat<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn tophat<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
-    opening(driver, src, se, dst)?;
-    hat(driver, src, dst, HatKind::White, Isa::detect())
+    opening(par, src, se, dst)?;
+    hat(par, src, dst, HatKind::White, Isa::detect())
 }
 
 /// Black top-hat `φ_B(X) − X` (dark details smaller than `B`). Never
 /// negative, because the closing lies above `X`.
-pub fn blackhat<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn blackhat<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, T>,
 ) -> Result<(), OpError> {
-    closing(driver, src, se, dst)?;
-    hat(driver, src, dst, HatKind::Black, Isa::detect())
+    closing(par, src, se, dst)?;
+    hat(par, src, dst, HatKind::Black, Isa::detect())
 }
 
 /// Erosion (`A`: [`Min`] or [`NoNan<Min>`]) and dilation (`B`) rows of one
@@ -1459,8 +1380,8 @@ fn derive_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
 
 /// The gradient or Laplacian of `src`, erosion and dilation computed in one
 /// pass.
-fn derive<T: MorphPixel, D: Driver>(
-    driver: &D,
+fn derive<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, f32>,
@@ -1476,7 +1397,7 @@ fn derive<T: MorphPixel, D: Driver>(
     let (up, down) = both_reach(&plans);
     let stream = tuning.streams::<f32>(w, h);
     let pool = Pool::new();
-    for_bands(driver, dst, tuning.band_rows.unwrap_or(rows), |y0, band| {
+    for_each_band(par, dst, tuning.band_rows.unwrap_or(rows), |y0, band| {
         pool.with(
             || ((None, None) as BothPair<'_, T>, RowSink::new(stream, w)),
             |((with_nan, plain), sink)| {
@@ -1498,36 +1419,36 @@ fn derive<T: MorphPixel, D: Driver>(
 
 /// Morphological gradient (Eq. 4) `ρ_B(X) = ½(δ_B(X) − ε_B(X))`, in f32,
 /// erosion and dilation computed together in one pass and never stored.
-pub fn gradient<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn gradient<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, f32>,
 ) -> Result<(), OpError> {
-    derive(driver, src, se, dst, Derived::Gradient, Tuning::default())
+    derive(par, src, se, dst, Derived::Gradient, Tuning::default())
 }
 
 /// Morphological Laplacian (Eq. 5) `Λ_B(X) = ½(δ_B(X) + ε_B(X)) − X`, in
 /// f32, erosion and dilation computed together in one pass and never stored.
-pub fn laplacian<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn laplacian<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     dst: &mut ImageMut<'_, f32>,
 ) -> Result<(), OpError> {
-    derive(driver, src, se, dst, Derived::Laplacian, Tuning::default())
+    derive(par, src, se, dst, Derived::Laplacian, Tuning::default())
 }
 
 /// Gradient and Laplacian together: one pass computes erosion and dilation
 /// rows side by side and writes `ρ` and `Λ` (the MGT flow's steps 2 and 3).
-pub fn gradient_laplacian<T: MorphPixel, D: Driver>(
-    driver: &D,
+pub fn gradient_laplacian<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     rho: &mut ImageMut<'_, f32>,
     lap: &mut ImageMut<'_, f32>,
 ) -> Result<(), OpError> {
-    gradient_laplacian_tuned(driver, src, se, rho, lap, Tuning::default())
+    gradient_laplacian_tuned(par, src, se, rho, lap, Tuning::default())
 }
 
 /// Writes the gradient and Laplacian rows of one band.
@@ -1556,8 +1477,8 @@ fn gradient_laplacian_band<S: RowOps, T: MorphPixel, A: Extremum, B: Extremum>(
     clean
 }
 
-fn gradient_laplacian_tuned<T: MorphPixel, D: Driver>(
-    driver: &D,
+fn gradient_laplacian_tuned<T: MorphPixel, P: Parallel + ?Sized>(
+    par: &P,
     src: ImageView<'_, T>,
     se: &StructuringElement,
     rho: &mut ImageMut<'_, f32>,
@@ -1575,7 +1496,7 @@ fn gradient_laplacian_tuned<T: MorphPixel, D: Driver>(
     let stream = tuning.streams::<f32>(w, h);
     let pool = Pool::new();
     let band_rows = tuning.band_rows.unwrap_or(rows);
-    for_bands2(driver, rho, lap, band_rows, |y0, rho, lap| {
+    for_each_band2(par, rho, lap, band_rows, |y0, rho, lap| {
         pool.with(
             || {
                 (
@@ -1626,8 +1547,8 @@ fn check_any_size(img: &AnyImage<'_>, dst: &ImageMut<'_, f32>) {
 }
 
 /// `½(d − e)` (no `x`) or `½(d + e) − x` from precomputed images.
-fn from_pair<D: Driver>(
-    driver: &D,
+fn from_pair<P: Parallel + ?Sized>(
+    par: &P,
     x: Option<AnyImage<'_>>,
     d: AnyImage<'_>,
     e: AnyImage<'_>,
@@ -1640,7 +1561,7 @@ fn from_pair<D: Driver>(
     let (w, h) = (dst.width(), dst.height());
     let stream = tuning.streams::<f32>(w, h);
     let band_rows = tuning.band_rows.unwrap_or(MAP_BAND_ROWS);
-    for_bands(driver, dst, band_rows, |y0, band| {
+    for_each_band(par, dst, band_rows, |y0, band| {
         let (mut bx, mut bd, mut be) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
         let mut sink = RowSink::new(stream, w);
         on_isa!(tuning.isa, ops => {
@@ -1659,26 +1580,26 @@ fn from_pair<D: Driver>(
 
 /// Gradient (Eq. 4) `½(d − e)` in f32 from a precomputed dilation `d` and
 /// erosion `e` of any formats (same size as `dst`).
-pub fn gradient_from<D: Driver>(
-    driver: &D,
+pub fn gradient_from<P: Parallel + ?Sized>(
+    par: &P,
     dilation: AnyImage<'_>,
     erosion: AnyImage<'_>,
     dst: &mut ImageMut<'_, f32>,
 ) -> Result<(), OpError> {
-    from_pair(driver, None, dilation, erosion, dst, Tuning::default())
+    from_pair(par, None, dilation, erosion, dst, Tuning::default())
 }
 
 /// Laplacian (Eq. 5) `½(d + e) − x` in f32 from the image `x` and a
 /// precomputed dilation `d` and erosion `e`, of any formats (same size as
 /// `dst`).
-pub fn laplacian_from<D: Driver>(
-    driver: &D,
+pub fn laplacian_from<P: Parallel + ?Sized>(
+    par: &P,
     image: AnyImage<'_>,
     dilation: AnyImage<'_>,
     erosion: AnyImage<'_>,
     dst: &mut ImageMut<'_, f32>,
 ) -> Result<(), OpError> {
-    from_pair(driver, Some(image), dilation, erosion, dst, Tuning::default())
+    from_pair(par, Some(image), dilation, erosion, dst, Tuning::default())
 }
 
 #[cfg(test)]

@@ -42,12 +42,9 @@ mod fixtures;
 
 use kernels::MorphPixel;
 use mmpipe_plugin_api::{
-    AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext,
-    StructuringElement,
+    params, AnyImage, CheckContext, ImageView, OpError, OpSchema, Operator, ParamError, PixelFormat,
+    PortSpec, RunContext, StructuringElement,
 };
-
-const SE_DOC: &str = "Structuring element, origin at its centre: square:n, rect:WxH, cross:n (odd sizes), \
-                      disk:r (Euclidean, dx^2 + dy^2 <= r^2) or a 0/1 matrix with odd sides";
 
 const BORDER_TEXT: &str = "Pixels outside the image are ignored (as if +inf for erosion and -inf for \
      dilation), which for square and rectangular SEs equals OpenCV's default border and \
@@ -57,11 +54,49 @@ const BORDER_TEXT: &str = "Pixels outside the image are ignored (as if +inf for 
      independent of the thread count. For grayf32, NaN pixels are ignored like pixels outside the \
      image, so a window holding only NaN also gets the identity value.";
 
-fn se_param() -> ParamSpec {
-    ParamSpec::structuring_element("se")
-        .default("square:3")
-        .doc(SE_DOC)
+params! {
+    /// The parameters of `erode`, `dilate`, `opening`, `closing`, `tophat`
+    /// and `blackhat`.
+    #[derive(Debug, Clone)]
+    pub struct SeParams {
+        /// Structuring element, origin at its centre: square:n, rect:WxH, cross:n (odd sizes),
+        /// disk:r (Euclidean, dx^2 + dy^2 <= r^2) or a 0/1 matrix with odd sides
+        pub se: StructuringElement = "square:3",
+    }
 }
+
+params! {
+    /// The parameters of `gradient` and `laplacian`.
+    #[derive(Debug, Clone)]
+    pub struct GradientLaplacianParams {
+        /// Structuring element, origin at its centre: square:n, rect:WxH, cross:n (odd sizes),
+        /// disk:r (Euclidean, dx^2 + dy^2 <= r^2) or a 0/1 matrix with odd sides; used only when
+        /// erosion and dilation are computed from `image`
+        pub se: StructuringElement = "square:3",
+    }
+    /// The wiring rules of the shared pair, checked while the pipeline is
+    /// validated: the precomputed dilation and erosion come together, and
+    /// without them the operator needs `image`.
+    fn check(&self, ctx: &CheckContext<'_>) -> Result<(), ParamError> {
+        match (ctx.is_connected("dilation"), ctx.is_connected("erosion")) {
+            (true, false) | (false, true) => {
+                let connected = if ctx.is_connected("dilation") { "dilation" } else { "erosion" };
+                Err(ParamError::invalid(connected, PAIR_RULE))
+            }
+            (false, false) if !ctx.is_connected("image") => Err(ParamError::invalid("image", IMAGE_RULE)),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Why a lone `dilation` or `erosion` input is refused.
+const PAIR_RULE: &str =
+    "connect both `dilation` and `erosion` (computed once and shared), or neither (they are \
+                         then computed from `image` with `se`)";
+
+/// Why a gradient with no input is refused.
+const IMAGE_RULE: &str =
+    "connect `image` (the gradient is computed from it with `se`), or both `dilation` and `erosion`";
 
 /// The schema of the operators whose output has the input's format.
 fn schema(name: &str, summary: &str, formula: &str) -> OpSchema {
@@ -76,7 +111,6 @@ fn schema(name: &str, summary: &str, formula: &str) -> OpSchema {
                 .same_size_as("image")
                 .doc("Result, in the input's format and size"),
         )
-        .param(se_param())
 }
 
 /// The operators whose output has the input's format.
@@ -90,13 +124,12 @@ enum SameFormatOp {
     BlackHat,
 }
 
-/// Reads the input and the SE, allocates the output and runs the kernel.
-fn run_same_format(ctx: &RunContext<'_>, op: SameFormatOp) -> Result<(), OpError> {
-    let se = ctx.structuring_element("se")?;
+/// Reads the input, allocates the output and runs the kernel.
+fn run_same_format(ctx: &RunContext<'_>, se: &StructuringElement, op: SameFormatOp) -> Result<(), OpError> {
     match ctx.image("image")? {
-        AnyImage::Gray8(src) => apply(ctx, src, &se, op),
-        AnyImage::Gray16(src) => apply(ctx, src, &se, op),
-        AnyImage::GrayF32(src) => apply(ctx, src, &se, op),
+        AnyImage::Gray8(src) => apply(ctx, src, se, op),
+        AnyImage::Gray16(src) => apply(ctx, src, se, op),
+        AnyImage::GrayF32(src) => apply(ctx, src, se, op),
     }
 }
 
@@ -123,6 +156,8 @@ fn apply<T: MorphPixel>(
 pub struct Erode;
 
 impl Operator for Erode {
+    type Params = SeParams;
+
     fn schema(&self) -> OpSchema {
         schema(
             "erode",
@@ -134,8 +169,8 @@ impl Operator for Erode {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_same_format(ctx, SameFormatOp::Erode)
+    fn run(&self, ctx: &RunContext<'_>, params: &SeParams) -> Result<(), OpError> {
+        run_same_format(ctx, &params.se, SameFormatOp::Erode)
     }
 }
 
@@ -144,6 +179,8 @@ impl Operator for Erode {
 pub struct Dilate;
 
 impl Operator for Dilate {
+    type Params = SeParams;
+
     fn schema(&self) -> OpSchema {
         schema(
             "dilate",
@@ -157,8 +194,8 @@ impl Operator for Dilate {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_same_format(ctx, SameFormatOp::Dilate)
+    fn run(&self, ctx: &RunContext<'_>, params: &SeParams) -> Result<(), OpError> {
+        run_same_format(ctx, &params.se, SameFormatOp::Dilate)
     }
 }
 
@@ -167,6 +204,8 @@ impl Operator for Dilate {
 pub struct Opening;
 
 impl Operator for Opening {
+    type Params = SeParams;
+
     fn schema(&self) -> OpSchema {
         schema(
             "opening",
@@ -177,8 +216,8 @@ impl Operator for Opening {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_same_format(ctx, SameFormatOp::Opening)
+    fn run(&self, ctx: &RunContext<'_>, params: &SeParams) -> Result<(), OpError> {
+        run_same_format(ctx, &params.se, SameFormatOp::Opening)
     }
 }
 
@@ -187,6 +226,8 @@ impl Operator for Opening {
 pub struct Closing;
 
 impl Operator for Closing {
+    type Params = SeParams;
+
     fn schema(&self) -> OpSchema {
         schema(
             "closing",
@@ -197,8 +238,8 @@ impl Operator for Closing {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_same_format(ctx, SameFormatOp::Closing)
+    fn run(&self, ctx: &RunContext<'_>, params: &SeParams) -> Result<(), OpError> {
+        run_same_format(ctx, &params.se, SameFormatOp::Closing)
     }
 }
 
@@ -207,6 +248,8 @@ impl Operator for Closing {
 pub struct TopHat;
 
 impl Operator for TopHat {
+    type Params = SeParams;
+
     fn schema(&self) -> OpSchema {
         schema(
             "tophat",
@@ -218,8 +261,8 @@ impl Operator for TopHat {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_same_format(ctx, SameFormatOp::TopHat)
+    fn run(&self, ctx: &RunContext<'_>, params: &SeParams) -> Result<(), OpError> {
+        run_same_format(ctx, &params.se, SameFormatOp::TopHat)
     }
 }
 
@@ -228,6 +271,8 @@ impl Operator for TopHat {
 pub struct BlackHat;
 
 impl Operator for BlackHat {
+    type Params = SeParams;
+
     fn schema(&self) -> OpSchema {
         schema(
             "blackhat",
@@ -239,8 +284,8 @@ impl Operator for BlackHat {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        run_same_format(ctx, SameFormatOp::BlackHat)
+    fn run(&self, ctx: &RunContext<'_>, params: &SeParams) -> Result<(), OpError> {
+        run_same_format(ctx, &params.se, SameFormatOp::BlackHat)
     }
 }
 
@@ -274,13 +319,6 @@ fn gradient_laplacian_ports(schema: OpSchema, image_optional: bool) -> OpSchema 
                 .optional()
                 .doc("Precomputed erosion eps_B(X), any format; connect together with `dilation`"),
         )
-        .param(
-            ParamSpec::structuring_element("se")
-                .default("square:3")
-                .doc(&format!(
-                    "{SE_DOC}; used only when erosion and dilation are computed from `image`"
-                )),
-        )
 }
 
 /// The precomputed `(dilation, erosion)` pair, if both are connected.
@@ -292,10 +330,7 @@ fn shared_pair<'a>(ctx: &RunContext<'a>) -> Result<Option<(AnyImage<'a>, AnyImag
             Ok(Some((d, e)))
         }
         (false, false) => Ok(None),
-        (true, false) | (false, true) => Err(OpError::invalid_input(
-            "connect both `dilation` and `erosion` (computed once and shared), or neither (they are \
-             then computed from `image` with `se`)",
-        )),
+        (true, false) | (false, true) => Err(OpError::invalid_input(PAIR_RULE)),
     }
 }
 
@@ -324,6 +359,8 @@ fn same_size(images: &[(&str, &AnyImage<'_>)]) -> Result<(), OpError> {
 pub struct Gradient;
 
 impl Operator for Gradient {
+    type Params = GradientLaplacianParams;
+
     fn schema(&self) -> OpSchema {
         let schema = OpSchema::new(
             "gradient",
@@ -342,7 +379,7 @@ impl Operator for Gradient {
         gradient_laplacian_ports(schema, true)
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &GradientLaplacianParams) -> Result<(), OpError> {
         let image = if ctx.has_input("image") {
             Some(ctx.image("image")?)
         } else {
@@ -356,17 +393,14 @@ impl Operator for Gradient {
             return kernels::gradient_from(ctx, d, e, &mut out);
         }
         let Some(image) = image else {
-            return Err(OpError::invalid_input(
-                "connect `image` (the gradient is computed from it with `se`), or both `dilation` \
-                 and `erosion`",
-            ));
+            return Err(OpError::invalid_input(IMAGE_RULE));
         };
-        let se = ctx.structuring_element("se")?;
+        let se = &params.se;
         let mut out = ctx.alloc_for_overwrite::<f32>("image", image.width(), image.height())?;
         match image {
-            AnyImage::Gray8(src) => kernels::gradient(ctx, src, &se, &mut out),
-            AnyImage::Gray16(src) => kernels::gradient(ctx, src, &se, &mut out),
-            AnyImage::GrayF32(src) => kernels::gradient(ctx, src, &se, &mut out),
+            AnyImage::Gray8(src) => kernels::gradient(ctx, src, se, &mut out),
+            AnyImage::Gray16(src) => kernels::gradient(ctx, src, se, &mut out),
+            AnyImage::GrayF32(src) => kernels::gradient(ctx, src, se, &mut out),
         }
     }
 }
@@ -376,6 +410,8 @@ impl Operator for Gradient {
 pub struct Laplacian;
 
 impl Operator for Laplacian {
+    type Params = GradientLaplacianParams;
+
     fn schema(&self) -> OpSchema {
         let schema = OpSchema::new(
             "laplacian",
@@ -395,19 +431,19 @@ impl Operator for Laplacian {
         gradient_laplacian_ports(schema, false)
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &GradientLaplacianParams) -> Result<(), OpError> {
         let image = ctx.image("image")?;
         if let Some((d, e)) = shared_pair(ctx)? {
             same_size(&[("image", &image), ("dilation", &d)])?;
             let mut out = ctx.alloc_for_overwrite::<f32>("image", image.width(), image.height())?;
             return kernels::laplacian_from(ctx, image, d, e, &mut out);
         }
-        let se = ctx.structuring_element("se")?;
+        let se = &params.se;
         let mut out = ctx.alloc_for_overwrite::<f32>("image", image.width(), image.height())?;
         match image {
-            AnyImage::Gray8(src) => kernels::laplacian(ctx, src, &se, &mut out),
-            AnyImage::Gray16(src) => kernels::laplacian(ctx, src, &se, &mut out),
-            AnyImage::GrayF32(src) => kernels::laplacian(ctx, src, &se, &mut out),
+            AnyImage::Gray8(src) => kernels::laplacian(ctx, src, se, &mut out),
+            AnyImage::Gray16(src) => kernels::laplacian(ctx, src, se, &mut out),
+            AnyImage::GrayF32(src) => kernels::laplacian(ctx, src, se, &mut out),
         }
     }
 }
@@ -422,15 +458,42 @@ mmpipe_plugin_api::export_plugin! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mmpipe_plugin_api::testing::{self, TestInput};
-    use mmpipe_plugin_api::{ErrorKind, Image, OwnedImage, PortKind, Value};
+    use mmpipe_plugin_api::testing::{self, TestInput, TestOutputs};
+    use mmpipe_plugin_api::{schema_of, ErrorKind, Image, OwnedImage, PortKind, Value};
 
-    fn run(op: &dyn Operator, input: OwnedImage, params: &[(&str, Value)]) -> Result<OwnedImage, OpError> {
-        let out = testing::run(op, &[("image", TestInput::Image(input))], params)?;
+    /// An operator of this plugin behind a pointer, whatever its parameter
+    /// type, so that tests can loop over several.
+    pub(crate) trait AnyOp {
+        /// [`schema_of`] the operator.
+        fn full_schema(&self) -> OpSchema;
+        /// [`testing::run`] on the operator.
+        fn call(
+            &self,
+            inputs: &[(&str, TestInput)],
+            params: &[(&str, Value)],
+        ) -> Result<TestOutputs, OpError>;
+    }
+
+    impl<O: Operator> AnyOp for O {
+        fn full_schema(&self) -> OpSchema {
+            schema_of(self)
+        }
+
+        fn call(
+            &self,
+            inputs: &[(&str, TestInput)],
+            params: &[(&str, Value)],
+        ) -> Result<TestOutputs, OpError> {
+            testing::run(self, inputs, params)
+        }
+    }
+
+    fn run(op: &dyn AnyOp, input: OwnedImage, params: &[(&str, Value)]) -> Result<OwnedImage, OpError> {
+        let out = op.call(&[("image", TestInput::Image(input))], params)?;
         Ok(out.image("image").clone())
     }
 
-    fn all_ops() -> Vec<Box<dyn Operator>> {
+    fn all_ops() -> Vec<Box<dyn AnyOp>> {
         vec![
             Box::new(Erode),
             Box::new(Dilate),
@@ -447,7 +510,7 @@ mod tests {
     fn schemas_are_documented() {
         let mut names = Vec::new();
         for op in all_ops() {
-            let s = op.schema();
+            let s = op.full_schema();
             names.push(s.name.clone());
             assert!(!s.summary.is_empty() && !s.description.is_empty(), "{}", s.name);
             assert!(
@@ -483,14 +546,27 @@ mod tests {
                 "laplacian"
             ]
         );
+        let se_doc = |op: &dyn AnyOp| op.full_schema().find_param("se").unwrap().doc.clone();
+        let doc = "Structuring element, origin at its centre: square:n, rect:WxH, cross:n (odd sizes), \
+                   disk:r (Euclidean, dx^2 + dy^2 <= r^2) or a 0/1 matrix with odd sides";
+        assert_eq!(se_doc(&Erode), doc);
+        assert_eq!(
+            se_doc(&Laplacian),
+            format!("{doc}; used only when erosion and dilation are computed from `image`")
+        );
+        for op in all_ops() {
+            let s = op.full_schema();
+            let names: Vec<&str> = s.params.iter().map(|p| p.name.as_str()).collect();
+            assert_eq!(names, ["se"], "{}", s.name);
+        }
     }
 
-    fn run_ports(op: &dyn Operator, inputs: Vec<(&str, OwnedImage)>) -> Result<OwnedImage, OpError> {
+    fn run_ports(op: &dyn AnyOp, inputs: Vec<(&str, OwnedImage)>) -> Result<OwnedImage, OpError> {
         let inputs: Vec<(&str, TestInput)> = inputs
             .into_iter()
             .map(|(p, i)| (p, TestInput::Image(i)))
             .collect();
-        let out = testing::run(op, &inputs, &[])?;
+        let out = op.call(&inputs, &[])?;
         Ok(out.image("image").clone())
     }
 
@@ -508,7 +584,7 @@ mod tests {
         let x = Image::from_fn(9, 7, |x, y| ((x * 31 + y * 57) % 200) as u8);
         let d = run(&Dilate, x.clone().into(), &[]).unwrap();
         let e = run(&Erode, x.clone().into(), &[]).unwrap();
-        for op in [&Gradient as &dyn Operator, &Laplacian] {
+        for op in [&Gradient as &dyn AnyOp, &Laplacian] {
             let direct = run_ports(op, vec![("image", x.clone().into())]).unwrap();
             let shared = run_ports(
                 op,
@@ -573,7 +649,7 @@ mod tests {
                 let params = [("se", Value::from(se))];
                 let d = run(&Dilate, x.clone(), &params).unwrap();
                 let e = run(&Erode, x.clone(), &params).unwrap();
-                for op in [&Gradient as &dyn Operator, &Laplacian] {
+                for op in [&Gradient as &dyn AnyOp, &Laplacian] {
                     let inputs = |shared: bool| {
                         let mut v = vec![("image", TestInput::Image(x.clone()))];
                         if shared {
@@ -582,8 +658,8 @@ mod tests {
                         }
                         v
                     };
-                    let direct = testing::run(op, &inputs(false), &params).unwrap();
-                    let shared = testing::run(op, &inputs(true), &params).unwrap();
+                    let direct = op.call(&inputs(false), &params).unwrap();
+                    let shared = op.call(&inputs(true), &params).unwrap();
                     prop_assert_eq!(f32_pixels(direct.image("image")), f32_pixels(shared.image("image")));
                 }
             }
@@ -594,17 +670,20 @@ mod tests {
     fn gradient_and_laplacian_input_errors() {
         let x: OwnedImage = Image::from_fn(4, 3, |x, _| x as u8).into();
         let small: OwnedImage = Image::<u8>::new(3, 3).into();
+        // Wiring the operator cannot use is refused by its parameter check,
+        // before anything runs (the host calls the same check while it
+        // validates a pipeline, so such a pipeline never starts).
         // Nothing to compute from.
         let err = run_ports(&Gradient, vec![]).unwrap_err();
-        assert_eq!(err.kind, ErrorKind::InvalidInput);
-        assert!(err.message.contains("image"), "{}", err.message);
+        assert_eq!(err.kind, ErrorKind::InvalidParam);
+        assert_eq!(err.message, IMAGE_RULE);
         // Only one of the pair.
-        for op in [&Gradient as &dyn Operator, &Laplacian] {
+        for op in [&Gradient as &dyn AnyOp, &Laplacian] {
             let err = run_ports(op, vec![("image", x.clone()), ("dilation", x.clone())]).unwrap_err();
-            assert_eq!(err.kind, ErrorKind::InvalidInput);
-            assert!(err.message.contains("both"), "{}", err.message);
+            assert_eq!(err.kind, ErrorKind::InvalidParam);
+            assert_eq!(err.message, PAIR_RULE);
             let err = run_ports(op, vec![("image", x.clone()), ("erosion", x.clone())]).unwrap_err();
-            assert_eq!(err.kind, ErrorKind::InvalidInput);
+            assert_eq!(err.message, PAIR_RULE);
         }
         // Sizes that differ.
         let err = run_ports(
@@ -638,9 +717,9 @@ mod tests {
     #[test]
     fn opening_family_keeps_the_format() {
         let g16 = Image::from_fn(8, 6, |x, y| ((x * 4099 + y * 977) % 65536) as u16);
-        for op in [&Opening as &dyn Operator, &Closing, &TopHat, &BlackHat] {
+        for op in [&Opening as &dyn AnyOp, &Closing, &TopHat, &BlackHat] {
             let out = run(op, g16.clone().into(), &[("se", "rect:3x5".into())]).unwrap();
-            assert_eq!(out.format(), PixelFormat::Gray16, "{}", op.schema().name);
+            assert_eq!(out.format(), PixelFormat::Gray16, "{}", op.full_schema().name);
         }
         let f = Image::from_fn(8, 6, |x, y| (x as f32 - 3.5) * (y as f32 + 0.25));
         let open = run(&Opening, f.clone().into(), &[]).unwrap();
@@ -722,10 +801,13 @@ mod tests {
 
     #[test]
     fn bad_se_is_an_invalid_param() {
-        let img = Image::<u8>::new(3, 3);
-        let err = run(&Erode, img.into(), &[("se", "square:4".into())]).unwrap_err();
-        assert_eq!(err.kind, ErrorKind::InvalidParam);
-        assert!(err.message.contains("se"), "{}", err.message);
+        for op in all_ops() {
+            let img: OwnedImage = Image::<u8>::new(3, 3).into();
+            let err = run(&*op, img, &[("se", "square:4".into())]).unwrap_err();
+            assert_eq!(err.kind, ErrorKind::InvalidParam);
+            assert!(err.message.starts_with("parameter `se`: "), "{}", err.message);
+            assert!(err.message.contains("odd"), "{}", err.message);
+        }
     }
 
     #[test]

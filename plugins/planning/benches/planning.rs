@@ -15,8 +15,8 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use mmpipe_planning::astar::Planner;
 use mmpipe_planning::landmap::{self, Options};
 use mmpipe_planning::maps::{parse_map, parse_scen};
-use mmpipe_planning::par::{Serial, Threads};
 use mmpipe_planning::weighted;
+use mmpipe_plugin_api::parallel::{Serial, Threads};
 use mmpipe_plugin_api::{Image, StructuringElement};
 use std::hint::black_box;
 use std::path::Path;

@@ -28,10 +28,11 @@
 //! node, and a [`Planner`] reuses its buffers from one query to the next.
 
 use crate::grid::{octile, SQRT_2};
-use crate::path::{point_param, point_value, ratio_entry, PlannedPath, Status};
-use crate::weighted::{gray8, GOAL_DOC, OPTIMAL_DOC, PATH_DOC, START_DOC};
+use crate::path::{point_inside, point_value, ratio_entry, PlannedPath, Status};
+use crate::weighted::{gray8, PATH_DOC};
 use mmpipe_plugin_api::{
-    ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat, PortSpec, RunContext,
+    params, CheckContext, ImageView, OpError, OpSchema, Operator, ParamError, PixelFormat, Point, PortSpec,
+    RunContext,
 };
 use std::collections::BinaryHeap;
 
@@ -223,11 +224,53 @@ impl Planner {
     }
 }
 
+params! {
+    /// Parameters of `astar`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct AStarParams {
+        /// Start pixel [x, y] (x = column, y = row, origin top-left); must be free
+        pub start: Point,
+        /// Goal pixel [x, y] (x = column, y = row, origin top-left); must be free
+        pub goal: Point,
+        /// Clearance weight: a move into q costs length*(1 + lambda*(1 - L(q)/255)); 0 = plain
+        /// shortest paths
+        #[param(at_least(0.0))]
+        pub lambda: f64 = 0.0,
+        /// Smallest land-map value a path may enter (cells below it are forbidden); 0 = no
+        /// constraint
+        #[param(unit("grey level"))]
+        pub clearance: u8 = 0,
+        /// Known optimal path length, if any (e.g. from a benchmark scenario); when > 0 the path
+        /// table gets `ratio` = length / optimal
+        #[param(at_least(0.0), unit("px"))]
+        pub optimal: f64 = 0.0,
+    }
+    fn check(&self, ctx: &CheckContext<'_>) -> Result<(), ParamError> {
+        // Both the clearance weight and the clearance bound read the land map.
+        if ctx.is_connected("landmap") {
+            return Ok(());
+        }
+        let needs_it = if self.lambda > 0.0 {
+            "lambda"
+        } else if self.clearance > 0 {
+            "clearance"
+        } else {
+            return Ok(());
+        };
+        Err(ParamError::invalid(
+            needs_it,
+            "`lambda` > 0 and `clearance` > 0 need the `landmap` input: connect the output of `landmap`",
+        ))
+    }
+}
+
 /// `astar`: complete, clearance-aware shortest paths.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct AStar;
 
 impl Operator for AStar {
+    type Params = AStarParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "astar",
@@ -244,31 +287,22 @@ impl Operator for AStar {
              larger g, then row-major cell index). Clearance statistics of the path come from the land \
              map when connected, else from the map.",
         )
-        .input(PortSpec::image("map", &[PixelFormat::Gray8]).doc("Binary map, gray8: 0 = obstacle, non-zero = free"))
         .input(
-            PortSpec::image("landmap", &[PixelFormat::Gray8])
-                .optional()
-                .doc("Land map of the same size (output of `landmap`); needed for lambda > 0 or clearance > 0"),
+            PortSpec::image("map", &[PixelFormat::Gray8])
+                .doc("Binary map, gray8: 0 = obstacle, non-zero = free"),
         )
-        .output(PortSpec::path("path").doc(&format!("{PATH_DOC}, cost (the weighted cost; the length when lambda = 0)")))
+        .input(
+            PortSpec::image("landmap", &[PixelFormat::Gray8]).optional().doc(
+                "Land map of the same size (output of `landmap`); needed for lambda > 0 or clearance > 0",
+            ),
+        )
+        .output(PortSpec::path("path").doc(&format!(
+            "{PATH_DOC}, cost (the weighted cost; the length when lambda = 0)"
+        )))
         .output(PortSpec::scalar("reached").doc("1.0 when a path was found, else 0.0"))
-        .param(ParamSpec::new("start", ParamType::Point).doc(START_DOC))
-        .param(ParamSpec::new("goal", ParamType::Point).doc(GOAL_DOC))
-        .param(
-            ParamSpec::float("lambda", Some(0.0), None)
-                .default(0.0)
-                .doc("Clearance weight: a move into q costs length*(1 + lambda*(1 - L(q)/255)); 0 = plain shortest paths"),
-        )
-        .param(
-            ParamSpec::int("clearance", Some(0), Some(255))
-                .default(0)
-                .unit("grey level")
-                .doc("Smallest land-map value a path may enter (cells below it are forbidden); 0 = no constraint"),
-        )
-        .param(ParamSpec::float("optimal", Some(0.0), None).default(0.0).unit("px").doc(OPTIMAL_DOC))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, p: &AStarParams) -> Result<(), OpError> {
         let map = gray8(ctx, "map")?;
         let land = if ctx.has_input("landmap") {
             let l = gray8(ctx, "landmap")?;
@@ -285,25 +319,9 @@ impl Operator for AStar {
         } else {
             None
         };
-        let lambda = ctx.f64("lambda")?;
-        if !(lambda >= 0.0 && lambda.is_finite()) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `lambda` must be >= 0, got {lambda}"
-            )));
-        }
-        let clearance = ctx.i64("clearance")?;
-        if !(0..=255).contains(&clearance) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `clearance` must be in 0..=255, got {clearance}"
-            )));
-        }
-        if land.is_none() && (clearance > 0 || lambda > 0.0) {
-            return Err(OpError::invalid_input(
-                "`lambda` > 0 and `clearance` > 0 need the `landmap` input: connect the output of `landmap`",
-            ));
-        }
-        let planner_input = |name: &str| -> Result<(usize, usize), OpError> {
-            let p = point_param(ctx, name, map.width(), map.height())?;
+        let clearance = p.clearance;
+        let planner_input = |name: &str, point: Point| -> Result<(usize, usize), OpError> {
+            let p = point_inside(name, point, map.width(), map.height())?;
             if map.get(p.0, p.1) == 0 {
                 return Err(OpError::invalid_input(format!(
                     "{name} [{}, {}] is on an obstacle of the map; choose a free pixel",
@@ -312,7 +330,7 @@ impl Operator for AStar {
             }
             if let Some(l) = &land {
                 let v = l.get(p.0, p.1);
-                if i64::from(v) < clearance {
+                if v < clearance {
                     return Err(OpError::invalid_input(format!(
                         "{name} [{}, {}] has land-map value {v}, below the required clearance {clearance}",
                         p.0, p.1
@@ -328,10 +346,9 @@ impl Operator for AStar {
                 map.height()
             )));
         }
-        let start = planner_input("start")?;
-        let goal = planner_input("goal")?;
-        let optimal = ctx.f64("optimal")?;
-        let mut planner = Planner::new(&map, land.as_ref(), lambda, clearance as u8);
+        let start = planner_input("start", p.start)?;
+        let goal = planner_input("goal", p.goal)?;
+        let mut planner = Planner::new(&map, land.as_ref(), p.lambda, clearance);
         let (path, cost) = match planner.search(start, goal) {
             Some((points, cost)) => (
                 PlannedPath {
@@ -353,7 +370,7 @@ impl Operator for AStar {
             ("goal".to_string(), point_value(goal)),
             ("cost".to_string(), mmpipe_plugin_api::Value::Float(cost)),
         ];
-        extra.extend(ratio_entry(&metrics, optimal));
+        extra.extend(ratio_entry(&metrics, p.optimal));
         ctx.set_data("path", &path.to_value(&metrics, extra))?;
         ctx.set_scalar("reached", if path.status == Status::Reached { 1.0 } else { 0.0 })
     }
@@ -364,7 +381,7 @@ mod tests {
     use super::*;
     use crate::grid::{self, MOVES};
     use crate::testutil::random_map;
-    use mmpipe_plugin_api::{testing, Image, Value};
+    use mmpipe_plugin_api::{params, schema_of, testing, ErrorKind, Image, Params, Value};
     use proptest::prelude::*;
 
     fn point(x: i64, y: i64) -> Value {
@@ -524,6 +541,15 @@ mod tests {
             "{}",
             e.message
         );
+        assert_eq!(e.kind, ErrorKind::InvalidInput);
+        let e = testing::run(
+            &AStar,
+            &[("map", map.clone().into())],
+            &[("start", point(0, 0)), ("goal", point(3, 0))],
+        )
+        .unwrap_err();
+        assert!(e.message.contains("goal [3, 0] is outside"), "{}", e.message);
+        assert_eq!(e.kind, ErrorKind::InvalidInput);
         let e = testing::run(
             &AStar,
             &[("map", map.into())],
@@ -535,6 +561,60 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.message.contains("need the `landmap` input"), "{}", e.message);
+        assert_eq!(e.kind, ErrorKind::InvalidParam);
+    }
+
+    /// Decodes and checks parameters as the host's validator does, with
+    /// the `map` input connected and `landmap` as given; a refusal as
+    /// (parameter, message).
+    fn validate(values: &[(&str, Value)], landmap: bool) -> Result<AStarParams, (String, String)> {
+        let mut all = vec![
+            ("start".to_string(), point(0, 0)),
+            ("goal".to_string(), point(1, 0)),
+        ];
+        all.extend(values.iter().map(|(k, v)| (k.to_string(), v.clone())));
+        params::decode::<AStarParams>(&schema_of(&AStar), &all, &[true, landmap])
+            .map_err(|e| (e.param.clone(), e.to_string()))
+    }
+
+    #[test]
+    fn lambda_and_clearance_need_the_landmap_at_validation() {
+        assert!(validate(&[], false).is_ok());
+        let weighted = [("lambda", Value::Float(0.5))];
+        let bounded = [("clearance", Value::Int(16))];
+        assert!(validate(&weighted, true).is_ok());
+        assert!(validate(&bounded, true).is_ok());
+        let needs =
+            "`lambda` > 0 and `clearance` > 0 need the `landmap` input: connect the output of `landmap`";
+        assert_eq!(
+            validate(&weighted, false).unwrap_err(),
+            ("lambda".into(), needs.into())
+        );
+        assert_eq!(
+            validate(&bounded, false).unwrap_err(),
+            ("clearance".into(), needs.into())
+        );
+        assert_eq!(
+            validate(&[("clearance", Value::Int(256))], true).unwrap_err().1,
+            "parameter `clearance` = 256 is out of range"
+        );
+    }
+
+    #[test]
+    fn the_planners_describe_their_shared_parameters_alike() {
+        use crate::weighted::WeightedParams;
+        let doc = |specs: &[mmpipe_plugin_api::ParamSpec], name: &str| {
+            specs
+                .iter()
+                .find(|s| s.name == name)
+                .map(|s| (s.doc.clone(), s.unit.clone()))
+        };
+        let (astar, weighted) = (AStarParams::specs(), WeightedParams::specs());
+        let hill = crate::hill::HillClimbParams::specs();
+        for name in ["start", "goal", "optimal"] {
+            assert_eq!(doc(&astar, name), doc(&weighted, name), "{name}");
+        }
+        assert_eq!(doc(&hill, "start"), doc(&weighted, "start"));
     }
 
     proptest! {

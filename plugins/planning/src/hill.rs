@@ -22,9 +22,9 @@
 
 use crate::grid::{self, MOVES};
 use crate::path::{PlannedPath, Status};
-use crate::weighted::{free_point, gray8, START_DOC};
+use crate::weighted::{free_point, gray8};
 use mmpipe_plugin_api::{
-    ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat, PortSpec, RunContext,
+    params, ImageView, OpError, OpSchema, Operator, PixelFormat, Point, PortSpec, RunContext,
 };
 
 /// Climbs the land map from `start` (which must be free), taking at most
@@ -70,11 +70,24 @@ pub fn climb(land: &ImageView<'_, u8>, start: (usize, usize), max_steps: u64) ->
     PlannedPath { status, points }
 }
 
+params! {
+    /// Parameters of `hill_climb`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct HillClimbParams {
+        /// Start pixel [x, y] (x = column, y = row, origin top-left); must be free
+        pub start: Point,
+        /// Largest number of moves before the climb gives up with status "max_steps"
+        pub max_steps: u64 = 100_000,
+    }
+}
+
 /// `hill_climb`: Table 2.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct HillClimb;
 
 impl Operator for HillClimb {
+    type Params = HillClimbParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "hill_climb",
@@ -95,24 +108,12 @@ impl Operator for HillClimb {
         .output(PortSpec::path("path").doc(
             "Path table: status (edge, stuck or max_steps), points [[x, y], ...], steps, length, min_clearance, mean_clearance",
         ))
-        .param(ParamSpec::new("start", ParamType::Point).doc(START_DOC))
-        .param(
-            ParamSpec::int("max_steps", Some(0), None)
-                .default(100_000)
-                .doc("Largest number of moves before the climb gives up with status \"max_steps\""),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, p: &HillClimbParams) -> Result<(), OpError> {
         let land = gray8(ctx, "landmap")?;
-        let start = free_point(ctx, "start", &land, "land-map")?;
-        let max_steps = ctx.i64("max_steps")?;
-        if max_steps < 0 {
-            return Err(OpError::invalid_param(format!(
-                "parameter `max_steps` must be >= 0, got {max_steps}"
-            )));
-        }
-        let path = climb(&land, start, max_steps as u64);
+        let start = free_point("start", p.start, &land, "land-map")?;
+        let path = climb(&land, start, p.max_steps);
         let metrics = path.metrics(&land);
         ctx.set_data("path", &path.to_value(&metrics, Vec::new()))
     }

@@ -46,31 +46,19 @@
 //! `obstacle`: everything outside the image is an obstacle (the border is a
 //! wall). Levels are stored saturated at 255 in u8.
 
-use crate::par::{for_each_band, Parallel};
+use mmpipe_plugin_api::parallel::{for_each_chunk, Parallel};
 use mmpipe_plugin_api::{
-    AnyImage, Image, ImageView, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext,
-    SeShape, StructuringElement,
+    param_enum, params, AnyImage, Image, ImageView, OpError, OpSchema, Operator, PixelFormat, PortSpec,
+    RunContext, SeShape, StructuringElement,
 };
 
-/// What lies outside the image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Edge {
-    /// Outside is ignored (as at any dilation border).
-    Free,
-    /// Outside is an obstacle: the image border counts as a wall.
-    Obstacle,
-}
-
-impl Edge {
-    /// Parses the `edge` parameter.
-    pub fn parse(s: &str) -> Result<Self, OpError> {
-        match s {
-            "free" => Ok(Edge::Free),
-            "obstacle" => Ok(Edge::Obstacle),
-            other => Err(OpError::invalid_param(format!(
-                "parameter `edge` must be \"free\" or \"obstacle\", got \"{other}\""
-            ))),
-        }
+param_enum! {
+    /// What lies outside the image.
+    pub enum Edge {
+        /// Outside is ignored (as at any dilation border).
+        Free = "free",
+        /// Outside is an obstacle: the image border counts as a wall.
+        Obstacle = "obstacle",
     }
 }
 
@@ -170,7 +158,7 @@ pub fn landmap(
     let paint = Paint::new(opts);
     let (mut d, mapped) = compute(map, se, opts, Some(paint), par)?;
     if !mapped {
-        for_each_band(par, &mut d, w.max(1), band_rows(w), &|_, band| paint.row(band))?;
+        for_each_chunk(par, &mut d, w.max(1) * band_rows(w), |_, band| paint.row(band))?;
     }
     Ok(Image::from_vec(w, h, d))
 }
@@ -239,7 +227,9 @@ fn separable(
     let mut d = vec![0u8; w * h];
     // Without vertical passes the row pass is the last one: map there.
     let row_paint = if vreach == 0 { paint } else { None };
-    for_each_band(par, &mut d, w, band_rows(w), &|y0, band| {
+    let rows = band_rows(w);
+    for_each_chunk(par, &mut d, w * rows, |band_index, band| {
+        let y0 = band_index * rows;
         let mut scratch = RowScratch::default();
         for (i, row) in band.chunks_mut(w).enumerate() {
             row_pass(map.row(y0 + i), row, hreach, wall, cap, &mut scratch);
@@ -658,11 +648,32 @@ pub fn literal(map: &ImageView<'_, u8>, se: &StructuringElement, opts: &Options)
     Image::from_vec(w, h, out)
 }
 
+params! {
+    /// Parameters of `landmap`.
+    #[derive(Debug, Clone)]
+    pub struct LandmapParams {
+        /// Structuring element the obstacles are dilated by: square:n, rect:WxH, cross:n (odd),
+        /// disk:r or a 0/1 matrix with odd sides
+        pub se: StructuringElement = "square:3",
+        /// Grey-level increment per dilation: a pixel covered at iteration k gets min(255, k*step)
+        #[param(at_least(1), unit("grey level"))]
+        pub step: u8 = 8,
+        /// Number of dilations; 0 = until nothing changes ("until white"). Pixels not covered
+        /// within the limit get 255
+        pub iterations: u64 = 0,
+        /// Outside the image: "free" = ignored, as at any dilation border; "obstacle" = the image
+        /// border is a wall
+        pub edge: Edge = Edge::Free,
+    }
+}
+
 /// `landmap`: the land map of a binary map (Table 1, Table 3 step 5).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Landmap;
 
 impl Operator for Landmap {
+    type Params = LandmapParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "landmap",
@@ -688,53 +699,20 @@ impl Operator for Landmap {
                 .same_size_as("map")
                 .doc("Land map, gray8: 0 on obstacles, min(255, k*step) where iteration k first covers the pixel, 255 if never"),
         )
-        .param(
-            ParamSpec::structuring_element("se")
-                .default("square:3")
-                .doc("Structuring element the obstacles are dilated by: square:n, rect:WxH, cross:n (odd), disk:r or a 0/1 matrix with odd sides"),
-        )
-        .param(
-            ParamSpec::int("step", Some(1), Some(255))
-                .default(8)
-                .unit("grey level")
-                .doc("Grey-level increment per dilation: a pixel covered at iteration k gets min(255, k*step)"),
-        )
-        .param(
-            ParamSpec::int("iterations", Some(0), None)
-                .default(0)
-                .doc("Number of dilations; 0 = until nothing changes (\"until white\"). Pixels not covered within the limit get 255"),
-        )
-        .param(
-            ParamSpec::enumeration("edge", &["free", "obstacle"])
-                .default("free")
-                .doc("Outside the image: \"free\" = ignored, as at any dilation border; \"obstacle\" = the image border is a wall"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, p: &LandmapParams) -> Result<(), OpError> {
         let map = match ctx.image("map")? {
             AnyImage::Gray8(v) => v,
             other => return Err(OpError::unsupported_format("map", other.format())),
         };
-        let se = ctx.structuring_element("se")?;
-        let step = ctx.i64("step")?;
-        if !(1..=255).contains(&step) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `step` must be in 1..=255, got {step}"
-            )));
-        }
-        let iterations = ctx.i64("iterations")?;
-        if iterations < 0 {
-            return Err(OpError::invalid_param(format!(
-                "parameter `iterations` must be >= 0 (0 = until white), got {iterations}"
-            )));
-        }
         let opts = Options {
-            step: step as u32,
-            iterations: iterations.min(u32::MAX as i64) as u32,
-            edge: Edge::parse(ctx.str("edge")?)?,
+            step: u32::from(p.step),
+            // Beyond u32::MAX dilations every pixel is long settled.
+            iterations: u32::try_from(p.iterations).unwrap_or(u32::MAX),
+            edge: p.edge,
         };
-        let result = landmap(&map, &se, &opts, ctx)?;
+        let result = landmap(&map, &p.se, &opts, ctx)?;
         let mut out = ctx.alloc_for_overwrite::<u8>("image", map.width(), map.height())?;
         let w = map.width();
         out.par_rows(ctx, |y, row| {
@@ -746,7 +724,7 @@ impl Operator for Landmap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::par::{Serial, Threads};
+    use mmpipe_plugin_api::parallel::{Serial, Threads};
     use mmpipe_plugin_api::testing;
     use mmpipe_plugin_api::Value;
     use proptest::prelude::*;

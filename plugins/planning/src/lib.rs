@@ -31,9 +31,10 @@
 //!   operator's schema where it does not; the fixtures computed
 //!   independently with numpy (`shared/fixtures`) are matched exactly.
 //!
-//! Kernels take a [`par::Parallel`] instead of the host context, so
-//! benchmarks and tests run them without a host, and every parallel split
-//! is fixed by the image size: results never depend on the thread count.
+//! Kernels take a [`Parallel`](mmpipe_plugin_api::parallel::Parallel)
+//! instead of the host context, so benchmarks and tests run them without a
+//! host, and every parallel split is fixed by the image size: results never
+//! depend on the thread count.
 #![forbid(unsafe_code)]
 
 pub mod astar;
@@ -41,7 +42,6 @@ pub mod grid;
 pub mod hill;
 pub mod landmap;
 pub mod maps;
-pub mod par;
 pub mod path;
 pub mod render;
 pub mod save;

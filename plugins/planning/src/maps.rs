@@ -25,7 +25,8 @@
 //!   cells are obstacles, as a grid planner must treat them.
 
 use mmpipe_plugin_api::{
-    Image, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat, PortSpec, RunContext, Value,
+    params, CheckContext, Image, InputPath, OpError, OpSchema, Operator, ParamError, PixelFormat, PortSpec,
+    RunContext, Value,
 };
 use std::path::{Path, PathBuf};
 
@@ -442,11 +443,22 @@ fn emit_map(ctx: &RunContext<'_>, map: &Image<u8>) -> Result<(), OpError> {
 
 const MAP_OUT_DOC: &str = "Binary map, gray8: 255 = free, 0 = obstacle";
 
+params! {
+    /// Parameters of `load_map`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct LoadMapParams {
+        /// The .map file
+        pub path: InputPath,
+    }
+}
+
 /// `load_map`: a Moving AI `.map` file as a binary map.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct LoadMap;
 
 impl Operator for LoadMap {
+    type Params = LoadMapParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "load_map",
@@ -459,14 +471,22 @@ impl Operator for LoadMap {
                  malformed file is an input error naming the line.",
         )
         .output(PortSpec::image("map", &[PixelFormat::Gray8]).doc(MAP_OUT_DOC))
-        .param(ParamSpec::new("path", ParamType::InputPath).doc("The .map file"))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let path = ctx.str("path")?;
+    fn run(&self, ctx: &RunContext<'_>, p: &LoadMapParams) -> Result<(), OpError> {
+        let path = p.path.as_str();
         let map =
             parse_map(&read_text(path)?).map_err(|e| OpError::invalid_input(format!("`{path}`: {e}")))?;
         emit_map(ctx, &map)
+    }
+}
+
+params! {
+    /// Parameters of `load_occupancy`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct LoadOccupancyParams {
+        /// The map_server YAML file
+        pub path: InputPath,
     }
 }
 
@@ -475,6 +495,8 @@ impl Operator for LoadMap {
 pub struct LoadOccupancy;
 
 impl Operator for LoadOccupancy {
+    type Params = LoadOccupancyParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "load_occupancy",
@@ -489,11 +511,10 @@ impl Operator for LoadOccupancy {
              as a grid planner must treat them. Image row 0 is the top of the map (the PGM's first row).",
         )
         .output(PortSpec::image("map", &[PixelFormat::Gray8]).doc(MAP_OUT_DOC))
-        .param(ParamSpec::new("path", ParamType::InputPath).doc("The map_server YAML file"))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let path = ctx.str("path")?;
+    fn run(&self, ctx: &RunContext<'_>, p: &LoadOccupancyParams) -> Result<(), OpError> {
+        let path = p.path.as_str();
         let dir = Path::new(path).parent().unwrap_or(Path::new("."));
         let yaml = parse_occupancy_yaml(&read_text(path)?, dir)
             .map_err(|e| OpError::invalid_input(format!("`{path}`: {e}")))?;
@@ -506,11 +527,49 @@ impl Operator for LoadOccupancy {
     }
 }
 
+params! {
+    /// Parameters of `scenario`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ScenarioParams {
+        /// The .scen file
+        pub path: InputPath,
+        /// Problem number, 0-based, in file order
+        pub index: usize = 0,
+    }
+    fn check(&self, _ctx: &CheckContext<'_>) -> Result<(), ParamError> {
+        // The host has checked that the file exists. A file that cannot be
+        // read or parsed is an input error, which `run` reports with its line.
+        let Ok(text) = std::fs::read_to_string(&self.path) else {
+            return Ok(());
+        };
+        let Ok(problems) = parse_scen(&text) else {
+            return Ok(());
+        };
+        problem(&problems, self.index, self.path.as_str())
+            .map(drop)
+            .map_err(|e| ParamError::invalid("index", e))
+    }
+}
+
+/// Problem `index` of the problems of the `.scen` file `path`, or the
+/// message that says how many there are.
+fn problem<'a>(problems: &'a [ScenProblem], index: usize, path: &str) -> Result<&'a ScenProblem, String> {
+    problems.get(index).ok_or_else(|| {
+        format!(
+            "parameter `index` is {index}, but `{path}` has {} problems (0..{})",
+            problems.len(),
+            problems.len()
+        )
+    })
+}
+
 /// `scenario`: one problem of a Moving AI `.scen` file.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Scenario;
 
 impl Operator for Scenario {
+    type Params = ScenarioParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("scenario", "Reads one problem of a Moving AI scenario file (.scen)")
             .description(
@@ -523,25 +582,14 @@ impl Operator for Scenario {
                 "The problem: bucket, map (file name as written), width, height, start [x, y], goal [x, y], optimal_length",
             ))
             .output(PortSpec::scalar("optimal_length").doc("The problem's optimal length, in pixels"))
-            .param(ParamSpec::new("path", ParamType::InputPath).doc("The .scen file"))
-            .param(ParamSpec::int("index", Some(0), None).default(0).doc("Problem number, 0-based, in file order"))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let path = ctx.str("path")?;
+    fn run(&self, ctx: &RunContext<'_>, params: &ScenarioParams) -> Result<(), OpError> {
+        let path = params.path.as_str();
         let problems =
             parse_scen(&read_text(path)?).map_err(|e| OpError::invalid_input(format!("`{path}`: {e}")))?;
-        let index = ctx.i64("index")?;
-        let p = usize::try_from(index)
-            .ok()
-            .and_then(|i| problems.get(i))
-            .ok_or_else(|| {
-                OpError::invalid_param(format!(
-                    "parameter `index` is {index}, but `{path}` has {} problems (0..{})",
-                    problems.len(),
-                    problems.len()
-                ))
-            })?;
+        // `check` refused an index past the end; the file may have changed since.
+        let p = problem(&problems, params.index, path).map_err(OpError::invalid_input)?;
         let pt = |(x, y): (usize, usize)| Value::List(vec![Value::Int(x as i64), Value::Int(y as i64)]);
         let table = Value::Table(vec![
             ("bucket".into(), Value::Int(i64::from(p.bucket))),
@@ -560,7 +608,7 @@ impl Operator for Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mmpipe_plugin_api::testing;
+    use mmpipe_plugin_api::{params, schema_of, testing, ErrorKind};
 
     #[test]
     fn map_terrain_and_crlf() {
@@ -690,6 +738,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.message.contains("has 1 problems"), "{}", e.message);
+        assert_eq!(e.kind, ErrorKind::InvalidParam);
         let bad = dir.join("bad.map");
         std::fs::write(&bad, "type octile\nheight 1\n").unwrap();
         let e = testing::run(&LoadMap, &[], &[("path", bad.display().to_string().into())]).unwrap_err();
@@ -699,5 +748,53 @@ mod tests {
             e.message
         );
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn scenario_index_is_checked_at_validation() {
+        let dir = std::env::temp_dir().join(format!("mmpipe-planning-scen-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let scen = dir.join("two.scen");
+        std::fs::write(&scen, "version 1\n0 a.map 2 1 0 0 1 0 1\n0 a.map 2 1 1 0 0 0 1\n").unwrap();
+        let path = scen.display().to_string();
+        let validate = |path: &str, index: i64| {
+            let values = vec![
+                ("path".to_string(), Value::Str(path.to_string())),
+                ("index".to_string(), Value::Int(index)),
+            ];
+            params::decode::<ScenarioParams>(&schema_of(&Scenario), &values, &[])
+                .map_err(|e| (e.param.clone(), e.to_string()))
+        };
+        assert_eq!(validate(&path, 1).unwrap().index, 1);
+        assert_eq!(
+            validate(&path, 2).unwrap_err(),
+            (
+                "index".into(),
+                format!("parameter `index` is 2, but `{path}` has 2 problems (0..2)")
+            )
+        );
+        assert_eq!(
+            validate(&path, -1).unwrap_err().1,
+            "parameter `index` = -1 is out of range"
+        );
+        // A malformed file passes validation; running reports its line.
+        let bad = dir.join("bad.scen");
+        std::fs::write(&bad, "version 1\n0 a.map 2 1 0 0\n").unwrap();
+        let bad = bad.display().to_string();
+        assert!(validate(&bad, 5).is_ok());
+        let e = testing::run(&Scenario, &[], &[("path", bad.into())]).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::InvalidInput);
+        assert!(e.message.contains("line 2: expected 9 fields"), "{}", e.message);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn the_run_time_index_guard_says_how_many_problems_there_are() {
+        let one = parse_scen("version 1\n0 a.map 2 1 0 0 1 0 1\n").unwrap();
+        assert_eq!(problem(&one, 0, "a.scen").unwrap().goal, (1, 0));
+        assert_eq!(
+            problem(&one, 1, "a.scen").unwrap_err(),
+            "parameter `index` is 1, but `a.scen` has 1 problems (0..1)"
+        );
     }
 }

@@ -11,7 +11,7 @@
 //! path (`no_path`) has 0 steps, length 0 and clearances 0.
 
 use crate::grid::move_length;
-use mmpipe_plugin_api::{ImageView, OpError, RunContext, Value};
+use mmpipe_plugin_api::{ImageView, OpError, Point, Value};
 
 /// Why a planner stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -132,16 +132,10 @@ pub fn ratio_entry(metrics: &PathMetrics, optimal: f64) -> Option<(String, Value
     (optimal > 0.0).then(|| ("ratio".to_string(), Value::Float(metrics.length / optimal)))
 }
 
-/// Reads point parameter `name` and checks that it lies inside a
-/// `width × height` image (an input error otherwise, naming the point).
-pub fn point_param(
-    ctx: &RunContext<'_>,
-    name: &str,
-    width: usize,
-    height: usize,
-) -> Result<(usize, usize), OpError> {
-    let (x, y) = ctx.point(name)?;
-    check_inside(name, (x, y), width, height)
+/// Checks that point parameter `name` lies inside a `width × height` image
+/// (an input error otherwise, naming the point).
+pub fn point_inside(name: &str, p: Point, width: usize, height: usize) -> Result<(usize, usize), OpError> {
+    check_inside(name, (p.x, p.y), width, height)
 }
 
 /// Checks that `(x, y)` lies in a `width × height` image.

@@ -21,7 +21,7 @@
 use crate::path::parse_path;
 use crate::weighted::gray8;
 use mmpipe_plugin_api::{
-    Image, ImageView, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext,
+    params, Image, ImageView, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext,
 };
 
 /// Draws `path` over `land` (see the module docs).
@@ -68,11 +68,26 @@ pub fn draw_path(
     out
 }
 
+params! {
+    /// Parameters of `render_path`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct RenderPathParams {
+        /// Brightness of the land map under the path: each pixel becomes round(dim*L)
+        #[param(range(0.0, 1.0))]
+        pub dim: f64 = 0.5,
+        /// Half-size of the origin square and the goal cross
+        #[param(at_most(64), unit("px"))]
+        pub marker: usize = 3,
+    }
+}
+
 /// `render_path`: a path over its land map (Figs. 3, 5).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RenderPath;
 
 impl Operator for RenderPath {
+    type Params = RenderPathParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "render_path",
@@ -90,20 +105,9 @@ impl Operator for RenderPath {
             PortSpec::image("image", &[PixelFormat::Gray8])
                 .doc("Rendering, gray8: dimmed land map, white path (dashed unless reached), origin square, goal cross"),
         )
-        .param(
-            ParamSpec::float("dim", Some(0.0), Some(1.0))
-                .default(0.5)
-                .doc("Brightness of the land map under the path: each pixel becomes round(dim*L)"),
-        )
-        .param(
-            ParamSpec::int("marker", Some(0), Some(64))
-                .default(3)
-                .unit("px")
-                .doc("Half-size of the origin square and the goal cross"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, p: &RenderPathParams) -> Result<(), OpError> {
         let land = gray8(ctx, "landmap")?;
         let path = parse_path(&ctx.data("path")?)
             .map_err(|e| OpError::invalid_input(format!("input `path`: {e}")))?;
@@ -123,9 +127,7 @@ impl Operator for RenderPath {
             .map(|(i, &p)| inside(p, &format!("point {i}")))
             .collect::<Result<Vec<_>, _>>()?;
         let goal = path.goal.map(|g| inside(g, "goal")).transpose()?;
-        let dim = ctx.f64("dim")?;
-        let marker = ctx.i64("marker")?.clamp(0, 64) as usize;
-        let img = draw_path(&land, &points, goal, path.status == "reached", dim, marker);
+        let img = draw_path(&land, &points, goal, path.status == "reached", p.dim, p.marker);
         let mut out = ctx.alloc::<u8>("image", w, h)?;
         out.par_rows(ctx, |y, row| {
             row.copy_from_slice(&img.pixels()[y * w..(y + 1) * w])
@@ -196,11 +198,29 @@ pub fn draw_3d(land: &ImageView<'_, u8>, scale: f64, out_w: usize, out_h: usize)
     out
 }
 
+params! {
+    /// Parameters of `render_3d`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct Render3dParams {
+        /// Height of one grey level in map pixels: white (255) stands 255*scale pixels tall
+        #[param(above(0.0), at_most(100.0), unit("px per grey level"))]
+        pub scale: f64 = 0.25,
+        /// Output width
+        #[param(range(16, 16384), unit("px"))]
+        pub width: usize = 640,
+        /// Output height
+        #[param(range(16, 16384), unit("px"))]
+        pub height: usize = 480,
+    }
+}
+
 /// `render_3d`: the land map as a 3-D height field (Fig. 2).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Render3d;
 
 impl Operator for Render3d {
+    type Params = Render3dParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "render_3d",
@@ -216,45 +236,12 @@ impl Operator for Render3d {
         .output(
             PortSpec::image("image", &[PixelFormat::Gray8]).doc("The rendering, gray8, `width` x `height`"),
         )
-        .param(
-            ParamSpec::positive_float("scale", 0.0, Some(100.0))
-                .default(0.25)
-                .unit("px per grey level")
-                .doc("Height of one grey level in map pixels: white (255) stands 255*scale pixels tall"),
-        )
-        .param(
-            ParamSpec::int("width", Some(16), Some(16384))
-                .default(640)
-                .unit("px")
-                .doc("Output width"),
-        )
-        .param(
-            ParamSpec::int("height", Some(16), Some(16384))
-                .default(480)
-                .unit("px")
-                .doc("Output height"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, p: &Render3dParams) -> Result<(), OpError> {
         let land = gray8(ctx, "landmap")?;
-        let scale = ctx.f64("scale")?;
-        if !(scale > 0.0 && scale.is_finite()) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `scale` must be > 0, got {scale}"
-            )));
-        }
-        let dim = |name: &str| -> Result<usize, OpError> {
-            let v = ctx.i64(name)?;
-            if !(16..=16384).contains(&v) {
-                return Err(OpError::invalid_param(format!(
-                    "parameter `{name}` must be in 16..=16384, got {v}"
-                )));
-            }
-            Ok(v as usize)
-        };
-        let (w, h) = (dim("width")?, dim("height")?);
-        let img = draw_3d(&land, scale, w, h);
+        let (w, h) = (p.width, p.height);
+        let img = draw_3d(&land, p.scale, w, h);
         let mut out = ctx.alloc::<u8>("image", w, h)?;
         out.par_rows(ctx, |y, row| {
             row.copy_from_slice(&img.pixels()[y * w..(y + 1) * w])

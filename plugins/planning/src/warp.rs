@@ -22,8 +22,8 @@
 //! * integer formats are rounded to nearest and saturated.
 
 use mmpipe_plugin_api::{
-    AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, Pixel, PixelFormat, PortSpec,
-    RunContext,
+    params, AnyImage, CheckContext, ImageView, OpError, OpSchema, Operator, ParamError, Pixel, PixelFormat,
+    PortSpec, RunContext,
 };
 
 /// A 3×3 homography, row-major, with `h[8]` normalised to 1 when possible.
@@ -32,23 +32,9 @@ pub type Homography = [f64; 9];
 /// Four points `(x, y)`.
 pub type Quad = [(f64, f64); 4];
 
-/// Reads four points from 8 numbers `x0, y0, ..., x3, y3`.
-pub fn quad(values: &[f64], name: &str) -> Result<Quad, String> {
-    if values.len() != 8 {
-        return Err(format!(
-            "`{name}` needs exactly 8 numbers (x0, y0, x1, y1, x2, y2, x3, y3 for four points), got {}",
-            values.len()
-        ));
-    }
-    if let Some(v) = values.iter().find(|v| !v.is_finite()) {
-        return Err(format!("`{name}` holds a non-finite number {v}"));
-    }
-    Ok([
-        (values[0], values[1]),
-        (values[2], values[3]),
-        (values[4], values[5]),
-        (values[6], values[7]),
-    ])
+/// The four points of 8 numbers `x0, y0, ..., x3, y3`.
+pub fn quad(v: &[f64; 8]) -> Quad {
+    [(v[0], v[1]), (v[2], v[3]), (v[4], v[5]), (v[6], v[7])]
 }
 
 /// Checks that no three of the four points are collinear (and none
@@ -259,11 +245,56 @@ fn warp<T: Sample>(
     })
 }
 
+params! {
+    /// Parameters of `warp_perspective`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct WarpParams {
+        /// Four source points as 8 numbers x0, y0, x1, y1, x2, y2, x3, y3 (e.g. the floor's
+        /// corners in the camera image)
+        #[param(len(8), unit("px"))]
+        pub src: Vec<f64>,
+        /// Where the four source points go in the output, 8 numbers in the same order (e.g. the
+        /// corners of the map rectangle)
+        #[param(len(8), unit("px"))]
+        pub dst: Vec<f64>,
+        /// Output width; 0 = the input's width
+        #[param(at_most(1 << 20), unit("px"))]
+        pub width: usize = 0,
+        /// Output height; 0 = the input's height
+        #[param(at_most(1 << 20), unit("px"))]
+        pub height: usize = 0,
+        /// Value of output pixels whose source lies outside the input (rounded and saturated for
+        /// integer formats)
+        pub fill: f64 = 0.0,
+    }
+    fn check(&self, _ctx: &CheckContext<'_>) -> Result<(), ParamError> {
+        check_quad(&points(&self.src), "src").map_err(|e| ParamError::invalid("src", e))?;
+        check_quad(&points(&self.dst), "dst").map_err(|e| ParamError::invalid("dst", e))?;
+        self.inverse().map(drop).map_err(|e| ParamError::invalid("src", e))
+    }
+}
+
+/// The four points of a list the declaration holds to 8 numbers.
+fn points(list: &[f64]) -> Quad {
+    quad(list.try_into().expect("the declaration takes 8 numbers"))
+}
+
+impl WarpParams {
+    /// The homography from output to input pixels, solved directly from
+    /// the swapped pairs; an error when either list is not a quadrilateral
+    /// or the pairs determine no homography.
+    fn inverse(&self) -> Result<Homography, String> {
+        homography(&points(&self.dst), &points(&self.src))
+    }
+}
+
 /// `warp_perspective`: perspective correction from four point pairs.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct WarpPerspective;
 
 impl Operator for WarpPerspective {
+    type Params = WarpParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "warp_perspective",
@@ -284,53 +315,14 @@ impl Operator for WarpPerspective {
                 .same_format_as("image")
                 .doc("Warped image, in the input's format, `width` x `height` pixels"),
         )
-        .param(
-            ParamSpec::new("src", ParamType::FloatList { min: None, max: None })
-                .unit("px")
-                .doc("Four source points as 8 numbers x0, y0, x1, y1, x2, y2, x3, y3 (e.g. the floor's corners in the camera image)"),
-        )
-        .param(
-            ParamSpec::new("dst", ParamType::FloatList { min: None, max: None })
-                .unit("px")
-                .doc("Where the four source points go in the output, 8 numbers in the same order (e.g. the corners of the map rectangle)"),
-        )
-        .param(
-            ParamSpec::int("width", Some(0), Some(1 << 20))
-                .default(0)
-                .unit("px")
-                .doc("Output width; 0 = the input's width"),
-        )
-        .param(
-            ParamSpec::int("height", Some(0), Some(1 << 20))
-                .default(0)
-                .unit("px")
-                .doc("Output height; 0 = the input's height"),
-        )
-        .param(
-            ParamSpec::float("fill", None, None)
-                .default(0.0)
-                .doc("Value of output pixels whose source lies outside the input (rounded and saturated for integer formats)"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let src = quad(&ctx.f64_list("src")?, "src").map_err(OpError::invalid_param)?;
-        let dst = quad(&ctx.f64_list("dst")?, "dst").map_err(OpError::invalid_param)?;
-        check_quad(&src, "src").map_err(OpError::invalid_param)?;
-        check_quad(&dst, "dst").map_err(OpError::invalid_param)?;
-        // Output → input: solved directly from the swapped pairs.
-        let inverse = homography(&dst, &src).map_err(OpError::invalid_param)?;
+    fn run(&self, ctx: &RunContext<'_>, p: &WarpParams) -> Result<(), OpError> {
+        // `check` solved the same system, so this cannot fail.
+        let inverse = p.inverse().map_err(OpError::internal)?;
         let image = ctx.image("image")?;
-        let dim = |name: &str, default: usize| -> Result<usize, OpError> {
-            let v = ctx.i64(name)?;
-            if v < 0 {
-                return Err(OpError::invalid_param(format!(
-                    "parameter `{name}` must be >= 0, got {v}"
-                )));
-            }
-            Ok(if v == 0 { default } else { v as usize })
-        };
-        let size = (dim("width", image.width())?, dim("height", image.height())?);
+        let dim = |v: usize, default: usize| if v == 0 { default } else { v };
+        let size = (dim(p.width, image.width()), dim(p.height, image.height()));
         if (size.0 as u64).saturating_mul(size.1 as u64) > ctx.max_pixels() {
             return Err(OpError::limit(format!(
                 "a {}x{} output exceeds the pixel limit of {}",
@@ -339,11 +331,10 @@ impl Operator for WarpPerspective {
                 ctx.max_pixels()
             )));
         }
-        let fill = ctx.f64("fill")?;
         match image {
-            AnyImage::Gray8(v) => warp(ctx, v, &inverse, size, fill),
-            AnyImage::Gray16(v) => warp(ctx, v, &inverse, size, fill),
-            AnyImage::GrayF32(v) => warp(ctx, v, &inverse, size, fill),
+            AnyImage::Gray8(v) => warp(ctx, v, &inverse, size, p.fill),
+            AnyImage::Gray16(v) => warp(ctx, v, &inverse, size, p.fill),
+            AnyImage::GrayF32(v) => warp(ctx, v, &inverse, size, p.fill),
         }
     }
 }
@@ -351,8 +342,7 @@ impl Operator for WarpPerspective {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mmpipe_plugin_api::testing;
-    use mmpipe_plugin_api::{Image, Value};
+    use mmpipe_plugin_api::{params, schema_of, testing, ErrorKind, Image, Value};
 
     fn list(v: &[f64]) -> Value {
         Value::List(v.iter().map(|&x| Value::Float(x)).collect())
@@ -437,7 +427,7 @@ mod tests {
         // the identity.
         let src = [0.0, 0.0, 100.0, 0.0, 100.0, 80.0, 0.0, 80.0];
         let dst = [10.0, 5.0, 90.0, 12.0, 120.0, 95.0, -8.0, 70.0];
-        let (s, d) = (quad(&src, "src").unwrap(), quad(&dst, "dst").unwrap());
+        let (s, d) = (quad(&src), quad(&dst));
         let fwd = homography(&s, &d).unwrap();
         let inv = homography(&d, &s).unwrap();
         for (i, p) in s.iter().enumerate() {
@@ -471,13 +461,41 @@ mod tests {
     fn bad_points_are_refused() {
         let img = test_image(4, 4);
         let e = run(img.clone(), &SQUARE[..6], &SQUARE, &[]).unwrap_err();
-        assert!(e.message.contains("exactly 8 numbers"), "{}", e.message);
+        assert_eq!(e.message, "parameter `src` takes 8 values, found 6");
         let line = [0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 5.0];
         let e = run(img, &SQUARE, &line, &[]).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::InvalidParam);
         assert!(
             e.message.contains("collinear") && e.message.contains("`dst`"),
             "{}",
             e.message
         );
+    }
+
+    /// Decodes and checks `src` and `dst` as the host's validator does,
+    /// with no input connected (the quadrilateral rules need no image); a
+    /// refusal as (parameter, message).
+    fn validate(src: &[f64], dst: &[f64]) -> Result<WarpParams, (String, String)> {
+        let values = vec![("src".to_string(), list(src)), ("dst".to_string(), list(dst))];
+        params::decode::<WarpParams>(&schema_of(&WarpPerspective), &values, &[false])
+            .map_err(|e| (e.param.clone(), e.to_string()))
+    }
+
+    #[test]
+    fn quadrilaterals_are_checked_at_validation() {
+        let p = validate(&SQUARE, &[3.5, 1.0, 20.0, 2.0, 18.0, 15.0, 1.0, 12.0]).unwrap();
+        assert_eq!((p.width, p.height, p.fill), (0, 0, 0.0));
+        let (param, message) = validate(&[0.0, 0.0, 5.0, 5.0, 10.0, 10.0, 0.0, 10.0], &SQUARE).unwrap_err();
+        assert_eq!(param, "src");
+        assert!(
+            message.contains("points 0, 1 and 2 of `src` are collinear"),
+            "{message}"
+        );
+        assert_eq!(
+            validate(&SQUARE, &[1.0; 8]).unwrap_err(),
+            ("dst".into(), "the four points of `dst` coincide".into())
+        );
+        let (param, _) = validate(&SQUARE, &[0.0, 0.0, 1.0, 0.0, f64::NAN, 1.0, 0.0, 1.0]).unwrap_err();
+        assert_eq!(param, "dst", "non-finite numbers are refused by the declaration");
     }
 }

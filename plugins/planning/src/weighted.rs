@@ -22,9 +22,9 @@
 //! `reached`, `stuck` and `max_steps`.
 
 use crate::grid::{self, MOVES};
-use crate::path::{point_param, point_value, ratio_entry, PlannedPath, Status};
+use crate::path::{point_inside, point_value, ratio_entry, PlannedPath, Status};
 use mmpipe_plugin_api::{
-    AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat, PortSpec, RunContext,
+    params, AnyImage, ImageView, OpError, OpSchema, Operator, PixelFormat, Point, PortSpec, RunContext,
 };
 
 /// Runs the weighted planner on a land map from `start` to `goal`, taking
@@ -87,15 +87,15 @@ pub(crate) fn gray8<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a
     }
 }
 
-/// Reads point parameter `name` and checks that it is inside the land map
-/// and not on an obstacle.
+/// Checks that point parameter `name` is inside the land map and not on an
+/// obstacle (input errors: they depend on the image).
 pub(crate) fn free_point(
-    ctx: &RunContext<'_>,
     name: &str,
+    point: Point,
     land: &ImageView<'_, u8>,
     what: &str,
 ) -> Result<(usize, usize), OpError> {
-    let p = point_param(ctx, name, land.width(), land.height())?;
+    let p = point_inside(name, point, land.width(), land.height())?;
     if land.get(p.0, p.1) == 0 {
         return Err(OpError::invalid_input(format!(
             "{name} [{}, {}] is on an obstacle ({what} value 0); choose a free pixel",
@@ -105,19 +105,38 @@ pub(crate) fn free_point(
     Ok(p)
 }
 
-pub(crate) const START_DOC: &str = "Start pixel [x, y] (x = column, y = row, origin top-left); must be free";
-pub(crate) const GOAL_DOC: &str = "Goal pixel [x, y] (x = column, y = row, origin top-left); must be free";
-pub(crate) const OPTIMAL_DOC: &str =
-    "Known optimal path length, if any (e.g. from a benchmark scenario); when > 0 the path table gets `ratio` = length / optimal";
 pub(crate) const PATH_DOC: &str =
     "Path table: status, points [[x, y], ...], steps, length (sqrt 2 diagonals), \
      min_clearance, mean_clearance (land-map values over every point, start and end included), goal";
+
+params! {
+    /// Parameters of `weighted_planner`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct WeightedParams {
+        /// Start pixel [x, y] (x = column, y = row, origin top-left); must be free
+        pub start: Point,
+        /// Goal pixel [x, y] (x = column, y = row, origin top-left); must be free
+        pub goal: Point,
+        /// Goal attraction of Eq. 3 (0 <= a <= 1): higher reaches the goal more directly but
+        /// closer to obstacles; the paper finds 0.1 a good compromise
+        #[param(range(0.0, 1.0))]
+        pub a: f64 = 0.1,
+        /// Largest number of moves before the planner gives up with status "max_steps"
+        pub max_steps: u64 = 100_000,
+        /// Known optimal path length, if any (e.g. from a benchmark scenario); when > 0 the path
+        /// table gets `ratio` = length / optimal
+        #[param(at_least(0.0), unit("px"))]
+        pub optimal: f64 = 0.0,
+    }
+}
 
 /// `weighted_planner`: the planner of Eq. 3.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct WeightedPlanner;
 
 impl Operator for WeightedPlanner {
+    type Params = WeightedParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "weighted_planner",
@@ -140,42 +159,16 @@ impl Operator for WeightedPlanner {
         )
         .output(PortSpec::path("path").doc(PATH_DOC))
         .output(PortSpec::scalar("reached").doc("1.0 when the goal was reached, else 0.0 (a sweep metric)"))
-        .param(ParamSpec::new("start", ParamType::Point).doc(START_DOC))
-        .param(ParamSpec::new("goal", ParamType::Point).doc(GOAL_DOC))
-        .param(
-            ParamSpec::float("a", Some(0.0), Some(1.0))
-                .default(0.1)
-                .doc("Goal attraction of Eq. 3 (0 <= a <= 1): higher reaches the goal more directly but closer to obstacles; the paper finds 0.1 a good compromise"),
-        )
-        .param(
-            ParamSpec::int("max_steps", Some(0), None)
-                .default(100_000)
-                .doc("Largest number of moves before the planner gives up with status \"max_steps\""),
-        )
-        .param(ParamSpec::float("optimal", Some(0.0), None).default(0.0).unit("px").doc(OPTIMAL_DOC))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, p: &WeightedParams) -> Result<(), OpError> {
         let land = gray8(ctx, "landmap")?;
-        let start = free_point(ctx, "start", &land, "land-map")?;
-        let goal = free_point(ctx, "goal", &land, "land-map")?;
-        let a = ctx.f64("a")?;
-        if !(0.0..=1.0).contains(&a) {
-            return Err(OpError::invalid_param(format!(
-                "parameter `a` must be in [0, 1], got {a}"
-            )));
-        }
-        let max_steps = ctx.i64("max_steps")?;
-        if max_steps < 0 {
-            return Err(OpError::invalid_param(format!(
-                "parameter `max_steps` must be >= 0, got {max_steps}"
-            )));
-        }
-        let optimal = ctx.f64("optimal")?;
-        let path = plan(&land, start, goal, a, max_steps as u64);
+        let start = free_point("start", p.start, &land, "land-map")?;
+        let goal = free_point("goal", p.goal, &land, "land-map")?;
+        let path = plan(&land, start, goal, p.a, p.max_steps);
         let metrics = path.metrics(&land);
         let mut extra = vec![("goal".to_string(), point_value(goal))];
-        extra.extend(ratio_entry(&metrics, optimal));
+        extra.extend(ratio_entry(&metrics, p.optimal));
         ctx.set_data("path", &path.to_value(&metrics, extra))?;
         ctx.set_scalar("reached", if path.status == Status::Reached { 1.0 } else { 0.0 })
     }
@@ -185,9 +178,9 @@ impl Operator for WeightedPlanner {
 mod tests {
     use super::*;
     use crate::landmap::{self, Options};
-    use crate::par::Serial;
     use crate::testutil::random_map;
-    use mmpipe_plugin_api::{testing, Image, StructuringElement, Value};
+    use mmpipe_plugin_api::parallel::Serial;
+    use mmpipe_plugin_api::{testing, ErrorKind, Image, StructuringElement, Value};
     use proptest::prelude::*;
 
     fn point(x: i64, y: i64) -> Value {
@@ -262,8 +255,24 @@ mod tests {
             "{}",
             e.message
         );
+        assert_eq!(e.kind, ErrorKind::InvalidInput);
         let e = run(point(0, 0), point(9, 0)).unwrap_err();
         assert!(e.message.contains("goal [9, 0] is outside"), "{}", e.message);
+        assert_eq!(e.kind, ErrorKind::InvalidInput);
+        let e = testing::run(
+            &WeightedPlanner,
+            &[("landmap", land.clone().into())],
+            &[
+                ("start", point(0, 0)),
+                ("goal", point(1, 0)),
+                ("a", Value::Float(1.5)),
+            ],
+        )
+        .unwrap_err();
+        assert_eq!(
+            (e.kind, e.message.as_str()),
+            (ErrorKind::InvalidParam, "parameter `a` = 1.5 is out of range")
+        );
         let out = run(point(0, 0), point(1, 0)).unwrap();
         let path = out.data("path");
         assert_eq!(path.get("status"), Some(&Value::Str("reached".into())));

@@ -19,38 +19,68 @@
 //! rounded and saturated to gray8 / gray16).
 
 use mmpipe_plugin_api::{
-    AnyImage, ImageView, OpError, OpSchema, Operator, ParamSpec, Pixel, PixelFormat, PortSpec, RunContext,
+    param_enum, params, AnyImage, ImageView, OpError, OpSchema, Operator, Pixel, PixelFormat, PortSpec,
+    RunContext,
 };
 
 /// The input ports, in order; `a` is required.
 pub const PORTS: [&str; 4] = ["a", "b", "c", "d"];
 
-/// How each input is scaled before weighting.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Normalize {
-    /// As it is.
-    None,
-    /// Divided by its largest absolute finite value (left as it is when
-    /// that is 0 or there is no finite pixel).
-    Max,
-    /// `(x − min) / (max − min)` over its finite pixels (0 everywhere when
-    /// the image is constant or has no finite pixel).
-    Range,
+param_enum! {
+    /// How each input is scaled before weighting.
+    pub enum Normalize {
+        /// As it is.
+        None = "none",
+        /// Divided by its largest absolute finite value (left as it is when
+        /// that is 0 or there is no finite pixel).
+        Max = "max",
+        /// `(x − min) / (max − min)` over its finite pixels (0 everywhere when
+        /// the image is constant or has no finite pixel).
+        Range = "range",
+    }
+}
+
+param_enum! {
+    /// The format of the sum.
+    pub enum Output {
+        /// The sum as it is, in `f32`.
+        GrayF32 = "grayf32",
+        /// Rounded to nearest and saturated to `0..=255`.
+        Gray8 = "gray8",
+        /// Rounded to nearest and saturated to `0..=65535`.
+        Gray16 = "gray16",
+    }
+}
+
+params! {
+    /// Parameters of `combine`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct CombineParams {
+        /// Weight of input `a` (after normalisation)
+        pub weight_a: f64 = 1.0,
+        /// Weight of input `b` (after normalisation)
+        pub weight_b: f64 = 1.0,
+        /// Weight of input `c` (after normalisation)
+        pub weight_c: f64 = 1.0,
+        /// Weight of input `d` (after normalisation)
+        pub weight_d: f64 = 1.0,
+        /// Scaling of each input before weighting: none; max = x / max|x|; range = (x - min) / (max - min)
+        pub normalize: Normalize = Normalize::None,
+        /// Constant added to the sum
+        pub bias: f64 = 0.0,
+        /// Output format: grayf32 keeps the sum; gray8 and gray16 round to nearest and saturate
+        pub output: Output = Output::GrayF32,
+    }
+}
+
+impl CombineParams {
+    /// The weights of the inputs, in the order of [`PORTS`].
+    pub fn weights(&self) -> [f64; 4] {
+        [self.weight_a, self.weight_b, self.weight_c, self.weight_d]
+    }
 }
 
 impl Normalize {
-    /// Reads the parameter value.
-    pub fn from_name(name: &str) -> Result<Self, OpError> {
-        match name {
-            "none" => Ok(Normalize::None),
-            "max" => Ok(Normalize::Max),
-            "range" => Ok(Normalize::Range),
-            other => Err(OpError::invalid_param(format!(
-                "parameter `normalize` must be one of \"none\", \"max\", \"range\", got \"{other}\""
-            ))),
-        }
-    }
-
     /// The affine map `x ↦ scale·x + offset` that normalises an image with
     /// finite extremes `min..max` (`None` when it has no finite pixel).
     pub fn affine(self, extremes: Option<(f64, f64)>) -> (f64, f64) {
@@ -147,6 +177,8 @@ fn saturate(v: f64, max: f64) -> f64 {
 pub struct Combine;
 
 impl Operator for Combine {
+    type Params = CombineParams;
+
     fn schema(&self) -> OpSchema {
         let mut s = OpSchema::new(
             "combine",
@@ -177,43 +209,20 @@ impl Operator for Combine {
                 )
             });
         }
-        s = s.output(
+        s.output(
             PortSpec::image("image", &PixelFormat::ALL)
                 .same_size_as("a")
                 .format_param("output")
                 .doc("The weighted sum, the size of `a`, in the format set by `output`"),
-        );
-        for port in PORTS {
-            s = s.param(
-                ParamSpec::float(&format!("weight_{port}"), None, None)
-                    .default(1.0)
-                    .doc(&format!("Weight of input `{port}` (after normalisation)")),
-            );
-        }
-        s.param(
-            ParamSpec::enumeration("normalize", &["none", "max", "range"])
-                .default("none")
-                .doc("Scaling of each input before weighting: none; max = x / max|x|; range = (x - min) / (max - min)"),
-        )
-        .param(
-            ParamSpec::float("bias", None, None)
-                .default(0.0)
-                .doc("Constant added to the sum"),
-        )
-        .param(
-            ParamSpec::enumeration("output", &["grayf32", "gray8", "gray16"])
-                .default("grayf32")
-                .doc("Output format: grayf32 keeps the sum; gray8 and gray16 round to nearest and saturate"),
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let normalize = Normalize::from_name(ctx.str("normalize")?)?;
-        let bias = ctx.f64("bias")?;
+    fn run(&self, ctx: &RunContext<'_>, params: &CombineParams) -> Result<(), OpError> {
+        let (normalize, bias) = (params.normalize, params.bias);
         let a = ctx.image("a")?;
         let (w, h) = (a.width(), a.height());
         let mut terms: Vec<Box<dyn Source + '_>> = Vec::new();
-        for port in PORTS {
+        for (port, weight) in PORTS.into_iter().zip(params.weights()) {
             if port != "a" && !ctx.has_input(port) {
                 continue;
             }
@@ -225,7 +234,6 @@ impl Operator for Combine {
                     img.height()
                 )));
             }
-            let weight = ctx.f64(&format!("weight_{port}"))?;
             terms.push(match img {
                 AnyImage::Gray8(v) => term(v, weight, normalize),
                 AnyImage::Gray16(v) => term(v, weight, normalize),
@@ -241,8 +249,8 @@ impl Operator for Combine {
             }
             acc
         };
-        match ctx.str("output")? {
-            "grayf32" => {
+        match params.output {
+            Output::GrayF32 => {
                 let mut out = ctx.alloc_for_overwrite::<f32>("image", w, h)?;
                 out.par_rows(ctx, |y, row| {
                     for (o, v) in row.iter_mut().zip(sum_row(y)) {
@@ -250,7 +258,7 @@ impl Operator for Combine {
                     }
                 })
             }
-            "gray8" => {
+            Output::Gray8 => {
                 let mut out = ctx.alloc_for_overwrite::<u8>("image", w, h)?;
                 out.par_rows(ctx, |y, row| {
                     for (o, v) in row.iter_mut().zip(sum_row(y)) {
@@ -258,7 +266,7 @@ impl Operator for Combine {
                     }
                 })
             }
-            "gray16" => {
+            Output::Gray16 => {
                 let mut out = ctx.alloc_for_overwrite::<u16>("image", w, h)?;
                 out.par_rows(ctx, |y, row| {
                     for (o, v) in row.iter_mut().zip(sum_row(y)) {
@@ -266,9 +274,6 @@ impl Operator for Combine {
                     }
                 })
             }
-            other => Err(OpError::invalid_param(format!(
-                "parameter `output` must be one of \"grayf32\", \"gray8\", \"gray16\", got \"{other}\""
-            ))),
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::combine::{Combine, Normalize, PORTS};
 use mmpipe_plugin_api::testing::{self, TestInput};
-use mmpipe_plugin_api::{ErrorKind, Image, OpError, OwnedImage, Value};
+use mmpipe_plugin_api::{schema_of, ErrorKind, Image, OpError, OwnedImage, ParamEnum, ParamType, Value};
 use proptest::prelude::*;
 
 fn run(inputs: &[(&str, OwnedImage)], params: &[(&str, Value)]) -> Result<OwnedImage, OpError> {
@@ -49,8 +49,7 @@ fn reference(inputs: &[Vec<f64>], weights: &[f64], normalize: &str, bias: f64) -
 
 #[test]
 fn the_schema_is_documented_and_sized_by_a() {
-    use mmpipe_plugin_api::Operator;
-    let s = Combine.schema();
+    let s = schema_of(&Combine);
     assert!(!s.summary.is_empty() && !s.description.is_empty());
     assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
     assert!(s.params.iter().all(|p| !p.doc.is_empty()));
@@ -161,8 +160,51 @@ fn unconnected_ports_and_their_weights_are_left_out() {
 
 #[test]
 fn normalize_names_are_checked() {
-    assert!(Normalize::from_name("minmax").is_err());
+    assert_eq!(Normalize::from_name("minmax"), None);
+    assert_eq!(Normalize::from_name("range"), Some(Normalize::Range));
     assert_eq!(Normalize::Range.affine(Some((2.0, 4.0))), (0.5, -1.0));
+    let a: OwnedImage = Image::<u8>::new(1, 1).into();
+    let e = run(&[("a", a.clone())], &[("normalize", "minmax".into())]).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::InvalidParam);
+    assert_eq!(e.message, "parameter `normalize` cannot be \"minmax\"");
+    let e = run(&[("a", a)], &[("output", "gray32".into())]).unwrap_err();
+    assert_eq!(e.message, "parameter `output` cannot be \"gray32\"");
+}
+
+#[test]
+fn the_parameters_are_declared_as_before() {
+    let s = schema_of(&Combine);
+    let names: Vec<&str> = s.params.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "weight_a",
+            "weight_b",
+            "weight_c",
+            "weight_d",
+            "normalize",
+            "bias",
+            "output"
+        ]
+    );
+    for port in PORTS {
+        let w = s.find_param(&format!("weight_{port}")).unwrap();
+        assert_eq!(w.doc, format!("Weight of input `{port}` (after normalisation)"));
+        assert_eq!(w.default, Some(Value::Float(1.0)));
+        assert_eq!(
+            w.ty.describe_constraint(&w.name).unwrap(),
+            format!("{} finite", w.name)
+        );
+    }
+    assert_eq!(
+        s.find_param("normalize").unwrap().ty,
+        ParamType::Enum(vec!["none".into(), "max".into(), "range".into()])
+    );
+    assert_eq!(
+        s.find_param("output").unwrap().ty,
+        ParamType::Enum(vec!["grayf32".into(), "gray8".into(), "gray16".into()])
+    );
+    assert_eq!(s.find_param("bias").unwrap().default, Some(Value::Float(0.0)));
 }
 
 fn any_image(w: usize, h: usize) -> impl Strategy<Value = OwnedImage> {

@@ -33,34 +33,28 @@ pub mod otsu;
 pub use combine::Combine;
 
 use mmpipe_plugin_api::{
-    AnyImage, ChoiceVariant, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType, PixelFormat,
-    PortSpec, RunContext, Value,
+    param_choice, params, AnyImage, ImageView, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext,
 };
 
-/// How the `threshold` parameter chooses the threshold.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ThresholdChoice {
-    /// A fixed value: `threshold = { value = 128 }`.
-    Value(f64),
-    /// Otsu's method: `threshold = "otsu"`.
-    Otsu,
+param_choice! {
+    /// How the `threshold` parameter chooses the threshold: `{ value = 128 }`
+    /// or `"otsu"`.
+    pub enum ThresholdChoice {
+        /// a fixed threshold t, in the image's grey levels
+        Value(f64) = "value",
+        /// Otsu's threshold, maximizing the between-class variance
+        Otsu = "otsu",
+    }
 }
 
-impl ThresholdChoice {
-    /// Reads the parameter value (`"otsu"` or `{ value = v }`).
-    pub fn from_value(v: &Value) -> Result<Self, OpError> {
-        match v {
-            Value::Str(s) if s == "otsu" => Ok(ThresholdChoice::Otsu),
-            Value::Table(entries) if entries.len() == 1 && entries[0].0 == "value" => entries[0]
-                .1
-                .as_f64()
-                .filter(|x| !x.is_nan())
-                .map(ThresholdChoice::Value)
-                .ok_or_else(|| OpError::invalid_param("`threshold.value` must be a number")),
-            other => Err(OpError::invalid_param(format!(
-                "parameter `threshold` must be \"otsu\" or {{ value = <number> }}, got {other}"
-            ))),
-        }
+params! {
+    /// Parameters of `threshold`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ThresholdParams {
+        /// How t is chosen: "otsu", or { value = t } for a fixed threshold
+        pub threshold: ThresholdChoice = ThresholdChoice::Otsu,
+        /// Write 255 where the pixel is <= t instead (the complement)
+        pub invert: bool = false,
     }
 }
 
@@ -69,6 +63,8 @@ impl ThresholdChoice {
 pub struct Threshold;
 
 impl Operator for Threshold {
+    type Params = ThresholdParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "threshold",
@@ -100,35 +96,10 @@ impl Operator for Threshold {
         .output(
             PortSpec::scalar("threshold").doc("The threshold t that was used (pixels > t are foreground)"),
         )
-        .param(
-            ParamSpec::new(
-                "threshold",
-                ParamType::Choice(vec![
-                    ChoiceVariant {
-                        name: "value".into(),
-                        value: Some((None, None)),
-                        doc: "a fixed threshold t, in the image's grey levels".into(),
-                    },
-                    ChoiceVariant {
-                        name: "otsu".into(),
-                        value: None,
-                        doc: "Otsu's threshold, maximizing the between-class variance".into(),
-                    },
-                ]),
-            )
-            .default("otsu")
-            .doc("How t is chosen: \"otsu\", or { value = t } for a fixed threshold"),
-        )
-        .param(
-            ParamSpec::bool("invert")
-                .default(false)
-                .doc("Write 255 where the pixel is <= t instead (the complement)"),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let choice = ThresholdChoice::from_value(ctx.param("threshold")?)?;
-        let invert = ctx.bool("invert")?;
+    fn run(&self, ctx: &RunContext<'_>, params: &ThresholdParams) -> Result<(), OpError> {
+        let (choice, invert) = (params.threshold, params.invert);
         let img = ctx.image("image")?;
         let t = match (choice, img) {
             (ThresholdChoice::Value(t), _) => t,
@@ -188,6 +159,8 @@ fn binarize<T: mmpipe_plugin_api::Pixel + Into<f64>>(
 pub struct Invert;
 
 impl Operator for Invert {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "invert",
@@ -212,7 +185,7 @@ impl Operator for Invert {
         )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         match ctx.image("image")? {
             AnyImage::Gray8(src) => invert_into(ctx, src, |p: u8| 255 - p),
             AnyImage::Gray16(src) => invert_into(ctx, src, |p: u16| 65535 - p),

@@ -6,7 +6,7 @@
 
 use super::*;
 use mmpipe_plugin_api::testing::{self, TestInput};
-use mmpipe_plugin_api::{ErrorKind, Image, OwnedImage};
+use mmpipe_plugin_api::{schema_of, ErrorKind, Image, OwnedImage, ParamType, Value};
 use proptest::prelude::*;
 
 fn run_threshold(img: OwnedImage, params: &[(&str, Value)]) -> Result<(Image<u8>, f64), OpError> {
@@ -40,18 +40,39 @@ fn synthetic() -> Image<u8> {
 
 #[test]
 fn schemas_are_documented() {
-    for s in [Threshold.schema(), Invert.schema()] {
+    for s in [schema_of(&Threshold), schema_of(&Invert)] {
         assert!(!s.description.is_empty() && !s.summary.is_empty());
         assert!(s.inputs.iter().chain(&s.outputs).all(|p| !p.doc.is_empty()));
         assert!(s.params.iter().all(|p| !p.doc.is_empty()));
     }
-    let t = Threshold.schema();
+    let t = schema_of(&Threshold);
     assert_eq!(
         t.find_param("threshold").unwrap().default,
         Some(Value::from("otsu"))
     );
     assert_eq!(t.find_param("invert").unwrap().default, Some(Value::Bool(false)));
-    assert!(matches!(&t.find_param("threshold").unwrap().ty, ParamType::Choice(v) if v.len() == 2));
+    let ParamType::Choice(variants) = &t.find_param("threshold").unwrap().ty else {
+        panic!("threshold is a choice")
+    };
+    let variants: Vec<_> = variants
+        .iter()
+        .map(|v| (v.name.as_str(), v.value, v.doc.as_str()))
+        .collect();
+    assert_eq!(
+        variants,
+        [
+            (
+                "value",
+                Some((None, None)),
+                "a fixed threshold t, in the image's grey levels"
+            ),
+            (
+                "otsu",
+                None,
+                "Otsu's threshold, maximizing the between-class variance"
+            ),
+        ]
+    );
     assert_eq!(
         Invert.schema().outputs[0].same_format_as.as_deref(),
         Some("image")
@@ -156,6 +177,10 @@ fn bad_threshold_parameters_are_invalid_params() {
         assert_eq!(err.kind, ErrorKind::InvalidParam, "{err}");
         assert!(err.message.contains("threshold"), "{err}");
     }
+    let err = run_threshold(img.clone(), &[("threshold", "value".into())]).unwrap_err();
+    assert_eq!(err.message, "`value` needs a value: write { value = <number> }");
+    let err = run_threshold(img, &[("threshold", value(f64::NAN))]).unwrap_err();
+    assert_eq!(err.kind, ErrorKind::InvalidParam, "{err}");
 }
 
 #[test]

@@ -15,43 +15,35 @@
 //! against the ideal (the `delta_p` operator and the pipeline's `[sweep]`).
 
 use mmpipe_plugin_api::{
-    AnyImage, ChoiceVariant, Image, ImageView, OpError, OpSchema, Operator, ParamSpec, ParamType,
-    PixelFormat, PortSpec, RunContext, Value,
+    param_choice, param_enum, params, AnyImage, CheckContext, Image, ImageView, OpError, OpSchema, Operator,
+    ParamError, PixelFormat, PortSpec, RunContext,
 };
 
-/// How the symbol-map threshold MGT is given.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Threshold {
-    /// MGT = v.
-    Absolute(f64),
-    /// MGT = f · max ρ.
-    FractionOfMax(f64),
-    /// MGT = mean of ρ (the paper's Fig. 7a).
-    Mean,
+param_choice! {
+    /// How the symbol-map threshold MGT is given (`{ fraction_of_max = 0.9 }`,
+    /// `{ absolute = v }` or `"mean"`).
+    pub enum Threshold {
+        /// MGT = f * max rho
+        #[param(range(0.0, 1.0))]
+        FractionOfMax(f64) = "fraction_of_max",
+        /// MGT = v
+        #[param(at_least(0.0))]
+        Absolute(f64) = "absolute",
+        /// MGT = mean of rho
+        Mean = "mean",
+    }
+}
+
+params! {
+    /// Parameters of `symbol_map`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct SymbolMapParams {
+        /// The morphological gradient threshold MGT.
+        pub threshold: Threshold = Threshold::FractionOfMax(0.9),
+    }
 }
 
 impl Threshold {
-    /// Reads the `threshold` parameter value.
-    pub fn from_value(v: &Value) -> Result<Self, OpError> {
-        match v {
-            Value::Str(s) if s == "mean" => Ok(Threshold::Mean),
-            Value::Table(entries) if entries.len() == 1 => {
-                let (key, value) = &entries[0];
-                let x = value
-                    .as_f64()
-                    .ok_or_else(|| OpError::invalid_param(format!("`threshold.{key}` must be a number")))?;
-                match key.as_str() {
-                    "absolute" => Ok(Threshold::Absolute(x)),
-                    "fraction_of_max" => Ok(Threshold::FractionOfMax(x)),
-                    other => Err(OpError::invalid_param(format!(
-                        "unknown threshold variant `{other}`"
-                    ))),
-                }
-            }
-            other => Err(OpError::invalid_param(format!("invalid threshold {other}"))),
-        }
-    }
-
     /// The threshold value for a gradient image.
     ///
     /// The maximum and the mean are taken in `f64` over the `f32` gradient;
@@ -122,6 +114,8 @@ fn copy_out(ctx: &RunContext<'_>, port: &str, img: &Image<u8>) -> Result<(), OpE
 pub struct SymbolMap;
 
 impl Operator for SymbolMap {
+    type Params = SymbolMapParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "symbol_map",
@@ -147,33 +141,9 @@ impl Operator for SymbolMap {
                 .doc("The symbol map: 0, 128 or 255."),
         )
         .output(PortSpec::scalar("mgt").doc("The threshold MGT that was used."))
-        .param(
-            ParamSpec::new(
-                "threshold",
-                ParamType::Choice(vec![
-                    ChoiceVariant {
-                        name: "fraction_of_max".into(),
-                        value: Some((Some(0.0), Some(1.0))),
-                        doc: "MGT = f * max rho".into(),
-                    },
-                    ChoiceVariant {
-                        name: "absolute".into(),
-                        value: Some((Some(0.0), None)),
-                        doc: "MGT = v".into(),
-                    },
-                    ChoiceVariant {
-                        name: "mean".into(),
-                        value: None,
-                        doc: "MGT = mean of rho".into(),
-                    },
-                ]),
-            )
-            .default(Value::Table(vec![("fraction_of_max".into(), Value::Float(0.9))]))
-            .doc("The morphological gradient threshold MGT."),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &SymbolMapParams) -> Result<(), OpError> {
         let gradient = gray_f32(ctx, "gradient")?;
         let laplacian = gray_f32(ctx, "laplacian")?;
         let (w, h) = (gradient.width(), gradient.height());
@@ -184,7 +154,7 @@ impl Operator for SymbolMap {
                 laplacian.height()
             )));
         }
-        let mgt = Threshold::from_value(ctx.param("threshold")?)?.resolve(&gradient);
+        let mgt = params.threshold.resolve(&gradient);
         let mut map = Image::<u8>::new(w, h);
         symbol_map(&gradient, &laplacian, mgt, map.pixels_mut());
         copy_out(ctx, "image", &map)?;
@@ -192,34 +162,40 @@ impl Operator for SymbolMap {
     }
 }
 
-/// How the three-level symbol map becomes a binary image (Section 4.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Rule {
-    /// The paper's literal reading: true where m ≥ MGT (the symbol value
-    /// compared with the gradient threshold).
-    Paper,
-    /// True on edges: m ∈ {0, 255}, i.e. ρ ≥ MGT.
-    Edges,
-    /// True on the bright side of edges: m = 255.
-    Bright,
-    /// True on the dark side of edges: m = 0.
-    Dark,
+param_enum! {
+    /// How the three-level symbol map becomes a binary image (Section 4.2).
+    pub enum Rule {
+        /// The paper's literal reading: true where m ≥ MGT (the symbol value
+        /// compared with the gradient threshold).
+        Paper = "paper",
+        /// True on edges: m ∈ {0, 255}, i.e. ρ ≥ MGT.
+        Edges = "edges",
+        /// True on the bright side of edges: m = 255.
+        Bright = "bright",
+        /// True on the dark side of edges: m = 0.
+        Dark = "dark",
+    }
+}
+
+params! {
+    /// Parameters of `binarize_symbols`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct BinarizeSymbolsParams {
+        /// Which symbols become true.
+        pub rule: Rule = Rule::Edges,
+    }
+    fn check(&self, ctx: &CheckContext<'_>) -> Result<(), ParamError> {
+        if self.rule == Rule::Paper && !ctx.is_connected("mgt") {
+            return Err(ParamError::invalid(
+                "rule",
+                "rule \"paper\" compares with MGT: connect the `mgt` input",
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Rule {
-    /// Every rule and its name.
-    pub const ALL: [(&'static str, Rule); 4] = [
-        ("paper", Rule::Paper),
-        ("edges", Rule::Edges),
-        ("bright", Rule::Bright),
-        ("dark", Rule::Dark),
-    ];
-
-    /// Parses a rule name.
-    pub fn from_name(name: &str) -> Option<Rule> {
-        Rule::ALL.iter().find(|(n, _)| *n == name).map(|(_, r)| *r)
-    }
-
     /// Whether symbol `m` is true under this rule.
     pub fn apply(self, m: u8, mgt: f64) -> bool {
         match self {
@@ -236,6 +212,8 @@ impl Rule {
 pub struct BinarizeSymbols;
 
 impl Operator for BinarizeSymbols {
+    type Params = BinarizeSymbolsParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("binarize_symbols", "Binarizes a symbol map (Section 4.2) by one of several rules")
             .description(
@@ -248,22 +226,13 @@ impl Operator for BinarizeSymbols {
             .input(PortSpec::image("symbols", &[PixelFormat::Gray8]).doc("A symbol map (0, 128, 255)."))
             .input(PortSpec::scalar("mgt").optional().doc("The threshold MGT; needed by rule \"paper\"."))
             .output(PortSpec::image("image", &[PixelFormat::Gray8]).same_size_as("symbols").doc("Binary image: 255 true, 0 false."))
-            .param(
-                ParamSpec::enumeration("rule", &["paper", "edges", "bright", "dark"])
-                    .default("edges")
-                    .doc("Which symbols become true."),
-            )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &BinarizeSymbolsParams) -> Result<(), OpError> {
         let symbols = gray8(ctx, "symbols")?;
-        let rule = Rule::from_name(ctx.str("rule")?).ok_or_else(|| OpError::invalid_param("unknown rule"))?;
+        let rule = params.rule;
+        // `BinarizeSymbolsParams::check` refuses rule "paper" without `mgt`.
         let mgt = if rule == Rule::Paper {
-            if !ctx.has_input("mgt") {
-                return Err(OpError::invalid_input(
-                    "rule \"paper\" compares with MGT: connect the `mgt` input",
-                ));
-            }
             ctx.scalar("mgt")?
         } else {
             0.0
@@ -312,7 +281,19 @@ pub fn inner_boundary(mask: &ImageView<'_, u8>, eight_connected: bool, out: &mut
 #[derive(Debug, Default)]
 pub struct Boundary;
 
+params! {
+    /// Parameters of `boundary`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct BoundaryParams {
+        /// Neighbours that count: 8 (square) or 4 (cross); 4 gives a thicker boundary.
+        #[param(one_of(&[4, 8]))]
+        pub connectivity: u8 = 8,
+    }
+}
+
 impl Operator for Boundary {
+    type Params = BoundaryParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("boundary", "Inner boundary of a binary mask")
             .description(
@@ -327,24 +308,11 @@ impl Operator for Boundary {
                     .same_size_as("mask")
                     .doc("Boundary: 255 on it, 0 elsewhere."),
             )
-            .param(
-                ParamSpec::int("connectivity", Some(4), Some(8))
-                    .default(8)
-                    .doc("Neighbours that count: 8 (square) or 4 (cross); 4 gives a thicker boundary."),
-            )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, params: &BoundaryParams) -> Result<(), OpError> {
         let mask = gray8(ctx, "mask")?;
-        let eight = match ctx.i64("connectivity")? {
-            8 => true,
-            4 => false,
-            other => {
-                return Err(OpError::invalid_param(format!(
-                    "connectivity must be 4 or 8, got {other}"
-                )))
-            }
-        };
+        let eight = params.connectivity == 8;
         let mut out = Image::<u8>::new(mask.width(), mask.height());
         inner_boundary(&mask, eight, out.pixels_mut());
         copy_out(ctx, "image", &out)

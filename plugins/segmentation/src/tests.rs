@@ -1,6 +1,6 @@
 use super::*;
 use mmpipe_plugin_api::testing::{self, TestInput};
-use mmpipe_plugin_api::OwnedImage;
+use mmpipe_plugin_api::{schema_of, ErrorKind, OwnedImage, ParamEnum, ParamType, Params, Value};
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -155,7 +155,122 @@ fn rules() {
     assert_eq!(run("dark", None).unwrap(), [255, 0, 0]);
     assert_eq!(run("paper", Some(100.0)).unwrap(), [0, 255, 255]);
     assert_eq!(run("paper", Some(200.0)).unwrap(), [0, 0, 255]);
-    assert!(run("paper", None).unwrap_err().message.contains("mgt"));
+    let e = run("paper", None).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::InvalidParam);
+    assert_eq!(
+        e.message,
+        "rule \"paper\" compares with MGT: connect the `mgt` input"
+    );
+    assert_eq!(
+        run("majority", None).unwrap_err().message,
+        "parameter `rule` cannot be \"majority\""
+    );
+}
+
+/// The rule `mmpipe validate` applies between `rule` and the `mgt` input
+/// (`None` = accepted).
+#[test]
+fn rule_paper_needs_the_mgt_input_before_running() {
+    let schema = schema_of(&BinarizeSymbols);
+    let check = |rule: Rule, mgt_connected: bool| {
+        BinarizeSymbolsParams { rule }
+            .check(&CheckContext::new(&schema, &[true, mgt_connected]))
+            .err()
+    };
+    for name in Rule::NAMES {
+        let rule = Rule::from_name(name).unwrap();
+        assert_eq!(check(rule, true), None, "{name}");
+    }
+    for rule in [Rule::Edges, Rule::Bright, Rule::Dark] {
+        assert_eq!(check(rule, false), None, "{rule:?}");
+    }
+    let e = check(Rule::Paper, false).unwrap();
+    assert_eq!(e.param, "rule");
+    assert_eq!(
+        e.to_string(),
+        "rule \"paper\" compares with MGT: connect the `mgt` input"
+    );
+}
+
+#[test]
+fn connectivity_is_4_or_8() {
+    let s = schema_of(&Boundary);
+    let spec = s.find_param("connectivity").unwrap();
+    assert_eq!(spec.default, Some(Value::Int(8)));
+    assert_eq!(
+        spec.ty.describe_constraint("connectivity").unwrap(),
+        "one of 4, 8"
+    );
+    let mask = Image::from_vec(3, 3, vec![0u8, 255, 0, 255, 255, 255, 0, 255, 0]);
+    let run = |c: i64| {
+        testing::run(
+            &Boundary,
+            &[("mask", mask.clone().into())],
+            &[("connectivity", Value::Int(c))],
+        )
+    };
+    for bad in [6, 5, 3, 9] {
+        let e = run(bad).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::InvalidParam);
+        assert_eq!(e.message, format!("parameter `connectivity` cannot be {bad}"));
+    }
+    let four = run(4).unwrap();
+    let eight = run(8).unwrap();
+    // The centre has only true 4-neighbours, but false diagonal ones.
+    assert_eq!(
+        four.image("image").as_gray8().unwrap().pixels(),
+        &[0, 255, 0, 255, 0, 255, 0, 255, 0]
+    );
+    assert_eq!(
+        eight.image("image").as_gray8().unwrap().pixels(),
+        &[0, 255, 0, 255, 255, 255, 0, 255, 0]
+    );
+}
+
+#[test]
+fn the_threshold_choice_keeps_its_variants() {
+    let s = schema_of(&SymbolMap);
+    let spec = s.find_param("threshold").unwrap();
+    assert_eq!(spec.doc, "The morphological gradient threshold MGT.");
+    assert_eq!(
+        spec.default,
+        Some(Value::Table(vec![("fraction_of_max".into(), Value::Float(0.9))]))
+    );
+    let ParamType::Choice(variants) = &spec.ty else {
+        panic!("threshold is a choice")
+    };
+    let variants: Vec<_> = variants
+        .iter()
+        .map(|v| (v.name.as_str(), v.value, v.doc.as_str()))
+        .collect();
+    assert_eq!(
+        variants,
+        [
+            (
+                "fraction_of_max",
+                Some((Some(0.0), Some(1.0))),
+                "MGT = f * max rho"
+            ),
+            ("absolute", Some((Some(0.0), None)), "MGT = v"),
+            ("mean", None, "MGT = mean of rho"),
+        ]
+    );
+    let g = Image::from_vec(2, 1, vec![1.0f32, 3.0]);
+    let run = |threshold: Value| {
+        testing::run(
+            &SymbolMap,
+            &[("gradient", g.clone().into()), ("laplacian", g.clone().into())],
+            &[("threshold", threshold)],
+        )
+    };
+    assert_eq!(run(Value::from("mean")).unwrap().scalar("mgt"), 2.0);
+    let e = run(Value::Table(vec![("fraction_of_max".into(), Value::Float(1.5))])).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::InvalidParam);
+    assert_eq!(e.message, "`fraction_of_max` = 1.5 is out of range");
+    let e = run(Value::Table(vec![("absolute".into(), Value::Float(-1.0))])).unwrap_err();
+    assert_eq!(e.message, "`absolute` = -1 is out of range");
+    let e = run(Value::Table(vec![("median".into(), Value::Float(1.0))])).unwrap_err();
+    assert_eq!(e.message, "parameter `threshold` has no variant `median`");
 }
 
 proptest! {

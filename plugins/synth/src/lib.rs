@@ -14,7 +14,7 @@
 
 pub mod room;
 
-use mmpipe_plugin_api::{Image, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext};
+use mmpipe_plugin_api::{params, Image, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext};
 
 /// SplitMix64: tiny, fast and fully specified, so scenes are reproducible
 /// across platforms and versions.
@@ -54,21 +54,28 @@ impl SplitMix64 {
     }
 }
 
-/// Parameters of a scene.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SceneParams {
-    /// Columns.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// Seed of the generator.
-    pub seed: u64,
-    /// Number of objects.
-    pub objects: usize,
-    /// Standard deviation of the additive noise, in grey levels.
-    pub noise: f64,
-    /// Peak-to-peak amplitude of the background shading, in grey levels.
-    pub shading: f64,
+params! {
+    /// Parameters of a scene (of the `scene` operator).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct SceneParams {
+        /// Image width.
+        #[param(range(1, 1 << 16), unit("px"))]
+        pub width: usize = 512,
+        /// Image height.
+        #[param(range(1, 1 << 16), unit("px"))]
+        pub height: usize = 512,
+        /// Seed of the pseudo-random generator.
+        pub seed: u64 = 1,
+        /// Number of objects.
+        #[param(range(0, 1000))]
+        pub objects: usize = 12,
+        /// Standard deviation of the additive Gaussian noise.
+        #[param(range(0.0, 128.0), unit("grey level"))]
+        pub noise: f64 = 8.0,
+        /// Peak-to-peak amplitude of the linear background shading.
+        #[param(range(0.0, 255.0), unit("grey level"))]
+        pub shading: f64 = 40.0,
+    }
 }
 
 enum Shape {
@@ -220,6 +227,8 @@ pub fn draw_scene(p: &SceneParams) -> (Image<u8>, Image<u8>) {
 pub struct Scene;
 
 impl Operator for Scene {
+    type Params = SceneParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "scene",
@@ -236,51 +245,9 @@ impl Operator for Scene {
             PortSpec::image("ideal", &[PixelFormat::Gray8])
                 .doc("Object mask: 255 inside objects, 0 elsewhere."),
         )
-        .param(
-            ParamSpec::int("width", Some(1), Some(1 << 16))
-                .default(512)
-                .unit("px")
-                .doc("Image width."),
-        )
-        .param(
-            ParamSpec::int("height", Some(1), Some(1 << 16))
-                .default(512)
-                .unit("px")
-                .doc("Image height."),
-        )
-        .param(
-            ParamSpec::int("seed", Some(0), None)
-                .default(1)
-                .doc("Seed of the pseudo-random generator."),
-        )
-        .param(
-            ParamSpec::int("objects", Some(0), Some(1000))
-                .default(12)
-                .doc("Number of objects."),
-        )
-        .param(
-            ParamSpec::float("noise", Some(0.0), Some(128.0))
-                .default(8.0)
-                .unit("grey level")
-                .doc("Standard deviation of the additive Gaussian noise."),
-        )
-        .param(
-            ParamSpec::float("shading", Some(0.0), Some(255.0))
-                .default(40.0)
-                .unit("grey level")
-                .doc("Peak-to-peak amplitude of the linear background shading."),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let params = SceneParams {
-            width: ctx.i64("width")? as usize,
-            height: ctx.i64("height")? as usize,
-            seed: ctx.i64("seed")? as u64,
-            objects: ctx.i64("objects")? as usize,
-            noise: ctx.f64("noise")?,
-            shading: ctx.f64("shading")?,
-        };
+    fn run(&self, ctx: &RunContext<'_>, params: &SceneParams) -> Result<(), OpError> {
         let pixels = params.width as u64 * params.height as u64;
         if pixels > ctx.max_pixels() {
             return Err(OpError::limit(format!(
@@ -290,7 +257,7 @@ impl Operator for Scene {
                 ctx.max_pixels()
             )));
         }
-        let (image, mask) = draw_scene(&params);
+        let (image, mask) = draw_scene(params);
         for (port, src) in [("image", &image), ("ideal", &mask)] {
             let mut out = ctx.alloc::<u8>(port, params.width, params.height)?;
             for y in 0..params.height {
@@ -312,7 +279,7 @@ mmpipe_plugin_api::export_plugin! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mmpipe_plugin_api::{testing, Value};
+    use mmpipe_plugin_api::{schema_of, testing, ErrorKind, Value};
 
     #[test]
     fn scenes_are_reproducible_and_masks_binary() {
@@ -334,6 +301,46 @@ mod tests {
         assert_eq!((mask.width(), mask.height()), (64, 48));
         assert!(mask.pixels().iter().all(|&m| m == 0 || m == 255));
         assert!(mask.pixels().contains(&255), "some object is visible");
+    }
+
+    #[test]
+    fn parameters_keep_their_ranges_units_and_defaults() {
+        let s = schema_of(&Scene);
+        let names: Vec<&str> = s.params.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["width", "height", "seed", "objects", "noise", "shading"]);
+        let constraint = |n: &str| s.find_param(n).unwrap().ty.describe_constraint(n).unwrap();
+        assert_eq!(constraint("width"), "1 <= width <= 65536");
+        assert_eq!(constraint("height"), "1 <= height <= 65536");
+        assert_eq!(constraint("seed"), "seed >= 0");
+        assert_eq!(constraint("objects"), "0 <= objects <= 1000");
+        assert_eq!(constraint("noise"), "0.0 <= noise <= 128.0");
+        assert_eq!(constraint("shading"), "0.0 <= shading <= 255.0");
+        let param = |n: &str| s.find_param(n).unwrap();
+        assert_eq!(param("width").default, Some(Value::Int(512)));
+        assert_eq!(param("objects").default, Some(Value::Int(12)));
+        assert_eq!(param("noise").default, Some(Value::Float(8.0)));
+        assert_eq!(param("shading").default, Some(Value::Float(40.0)));
+        assert_eq!(param("width").unit, "px");
+        assert_eq!(param("noise").unit, "grey level");
+        assert_eq!(param("seed").doc, "Seed of the pseudo-random generator.");
+        assert!(s.params.iter().all(|p| !p.doc.is_empty()));
+
+        let refused = |name: &str, v: Value| testing::run(&Scene, &[], &[(name, v)]).unwrap_err();
+        let e = refused("width", Value::Int(0));
+        assert_eq!(e.kind, ErrorKind::InvalidParam);
+        assert_eq!(e.message, "parameter `width` = 0 is out of range");
+        assert_eq!(
+            refused("objects", Value::Int(1001)).message,
+            "parameter `objects` = 1001 is out of range"
+        );
+        assert_eq!(
+            refused("seed", Value::Int(-1)).message,
+            "parameter `seed` = -1 is out of range"
+        );
+        assert_eq!(
+            refused("noise", Value::Float(200.0)).message,
+            "parameter `noise` = 200.0 is out of range"
+        );
     }
 
     #[test]

@@ -25,44 +25,47 @@
 //! through [`SplitMix64`], so a room is the same on every machine.
 
 use crate::{in_row, Bounds, SplitMix64};
-use mmpipe_plugin_api::{Image, OpError, OpSchema, Operator, ParamSpec, PixelFormat, PortSpec, RunContext};
+use mmpipe_plugin_api::params::ParamValues;
+use mmpipe_plugin_api::{
+    params, Image, OpError, OpSchema, Operator, Params, PixelFormat, PortSpec, RunContext,
+};
 
 /// Largest `lighting` accepted: the darkest corner keeps half the light, so
 /// the floor (reflectance ≥ 0.78) stays brighter than any obstacle (≤ 0.28).
 pub const MAX_LIGHTING: f64 = 0.5;
 
-/// Parameters of a room.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RoomParams {
-    /// Columns.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// Seed of the generator.
-    pub seed: u64,
-    /// Number of free-standing obstacles (boxes and discs).
-    pub obstacles: usize,
-    /// Whether to draw walls: a frame round the room and a partition with a
-    /// doorway.
-    pub walls: bool,
-    /// Strength of the uneven lighting, in `[0, MAX_LIGHTING]`: the
-    /// illumination ranges over `[1 − lighting, 1]`.
-    pub lighting: f64,
-    /// Standard deviation of the additive sensor noise, in grey levels.
-    pub noise: f64,
+params! {
+    /// Parameters of a room (of the `room` operator).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct RoomParams {
+        /// Image width (a camera frame by default).
+        #[param(range(1, 1 << 16), unit("px"))]
+        pub width: usize = 640,
+        /// Image height.
+        #[param(range(1, 1 << 16), unit("px"))]
+        pub height: usize = 480,
+        /// Seed of the pseudo-random generator.
+        pub seed: u64 = 1,
+        /// Number of free-standing obstacles: two boxes for every disc, sizes 3-16 % of the shorter side.
+        #[param(range(0, 1000))]
+        pub obstacles: usize = 10,
+        /// Draw walls: a frame round the room and a partition with a doorway.
+        pub walls: bool = true,
+        /// Unevenness of the lighting: the illumination ranges over [1 - lighting, 1] (0 = even).
+        #[param(range(0.0, MAX_LIGHTING))]
+        pub lighting: f64 = 0.4,
+        /// Standard deviation of the additive Gaussian sensor noise.
+        #[param(range(0.0, 64.0), unit("grey level"))]
+        pub noise: f64 = 6.0,
+    }
 }
 
 impl Default for RoomParams {
+    /// The declared defaults: a 640 × 480 camera frame.
     fn default() -> Self {
-        RoomParams {
-            width: 640,
-            height: 480,
-            seed: 1,
-            obstacles: 10,
-            walls: true,
-            lighting: 0.4,
-            noise: 6.0,
-        }
+        let specs = RoomParams::specs();
+        RoomParams::from_values(&ParamValues::new(&specs, &[]))
+            .expect("every parameter of `room` has a valid default")
     }
 }
 
@@ -283,6 +286,8 @@ pub fn draw_room(p: &RoomParams) -> Room {
 pub struct RoomOp;
 
 impl Operator for RoomOp {
+    type Params = RoomParams;
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "room",
@@ -303,56 +308,9 @@ impl Operator for RoomOp {
             PortSpec::image("obstacles", &[PixelFormat::Gray8])
                 .doc("Ground truth, gray8: 0 on obstacles, 255 on free floor."),
         )
-        .param(
-            ParamSpec::int("width", Some(1), Some(1 << 16))
-                .default(640)
-                .unit("px")
-                .doc("Image width (a camera frame by default)."),
-        )
-        .param(
-            ParamSpec::int("height", Some(1), Some(1 << 16))
-                .default(480)
-                .unit("px")
-                .doc("Image height."),
-        )
-        .param(
-            ParamSpec::int("seed", Some(0), None)
-                .default(1)
-                .doc("Seed of the pseudo-random generator."),
-        )
-        .param(
-            ParamSpec::int("obstacles", Some(0), Some(1000))
-                .default(10)
-                .doc("Number of free-standing obstacles: two boxes for every disc, sizes 3-16 % of the shorter side."),
-        )
-        .param(
-            ParamSpec::bool("walls")
-                .default(true)
-                .doc("Draw walls: a frame round the room and a partition with a doorway."),
-        )
-        .param(
-            ParamSpec::float("lighting", Some(0.0), Some(MAX_LIGHTING))
-                .default(0.4)
-                .doc("Unevenness of the lighting: the illumination ranges over [1 - lighting, 1] (0 = even)."),
-        )
-        .param(
-            ParamSpec::float("noise", Some(0.0), Some(64.0))
-                .default(6.0)
-                .unit("grey level")
-                .doc("Standard deviation of the additive Gaussian sensor noise."),
-        )
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
-        let params = RoomParams {
-            width: ctx.i64("width")? as usize,
-            height: ctx.i64("height")? as usize,
-            seed: ctx.i64("seed")? as u64,
-            obstacles: ctx.i64("obstacles")? as usize,
-            walls: ctx.bool("walls")?,
-            lighting: ctx.f64("lighting")?,
-            noise: ctx.f64("noise")?,
-        };
+    fn run(&self, ctx: &RunContext<'_>, params: &RoomParams) -> Result<(), OpError> {
         let pixels = params.width as u64 * params.height as u64;
         if pixels > ctx.max_pixels() {
             return Err(OpError::limit(format!(
@@ -362,7 +320,7 @@ impl Operator for RoomOp {
                 ctx.max_pixels()
             )));
         }
-        let room = draw_room(&params);
+        let room = draw_room(params);
         for (port, src) in [("image", &room.image), ("obstacles", &room.obstacles)] {
             let mut out = ctx.alloc::<u8>(port, params.width, params.height)?;
             for y in 0..params.height {
@@ -377,7 +335,7 @@ impl Operator for RoomOp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mmpipe_plugin_api::{testing, Value};
+    use mmpipe_plugin_api::{schema_of, testing, ParamType, Value};
     use proptest::prelude::*;
 
     fn small(seed: u64) -> RoomParams {
@@ -418,7 +376,7 @@ mod tests {
 
     #[test]
     fn the_defaults_are_a_camera_frame() {
-        let s = RoomOp.schema();
+        let s = schema_of(&RoomOp);
         let default = |name: &str| s.find_param(name).unwrap().default.clone();
         assert_eq!(default("width"), Some(Value::Int(640)));
         assert_eq!(default("height"), Some(Value::Int(480)));
@@ -431,6 +389,39 @@ mod tests {
         assert_eq!(default("walls"), Some(Value::Bool(d.walls)));
         assert_eq!(default("lighting"), Some(Value::Float(d.lighting)));
         assert_eq!(default("noise"), Some(Value::Float(d.noise)));
+    }
+
+    #[test]
+    fn parameters_keep_their_ranges() {
+        let s = schema_of(&RoomOp);
+        let names: Vec<&str> = s.params.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "width",
+                "height",
+                "seed",
+                "obstacles",
+                "walls",
+                "lighting",
+                "noise"
+            ]
+        );
+        let constraint = |n: &str| s.find_param(n).unwrap().ty.describe_constraint(n);
+        assert_eq!(constraint("width").unwrap(), "1 <= width <= 65536");
+        assert_eq!(constraint("height").unwrap(), "1 <= height <= 65536");
+        assert_eq!(constraint("seed").unwrap(), "seed >= 0");
+        assert_eq!(constraint("obstacles").unwrap(), "0 <= obstacles <= 1000");
+        assert_eq!(constraint("lighting").unwrap(), "0.0 <= lighting <= 0.5");
+        assert_eq!(constraint("noise").unwrap(), "0.0 <= noise <= 64.0");
+        assert_eq!(s.find_param("walls").unwrap().ty, ParamType::Bool);
+        assert_eq!(s.find_param("noise").unwrap().unit, "grey level");
+        assert_eq!(
+            s.find_param("lighting").unwrap().doc,
+            "Unevenness of the lighting: the illumination ranges over [1 - lighting, 1] (0 = even)."
+        );
+        let e = testing::run(&RoomOp, &[], &[("lighting", Value::Float(0.6))]).unwrap_err();
+        assert_eq!(e.message, "parameter `lighting` = 0.6 is out of range");
     }
 
     #[test]

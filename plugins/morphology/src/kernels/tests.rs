@@ -3,8 +3,9 @@
 //! padded output rows.
 
 use super::*;
+use mmpipe_plugin_api::parallel::{Serial, Threads};
 use proptest::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::ops::Range;
 
 /// Brute force straight from the definitions: erosion min over `X(p + b)`,
 /// dilation max over `X(p − b)`, outside ignored.
@@ -28,39 +29,14 @@ pub(crate) fn reference<T: MorphPixel>(src: &Image<T>, se: &StructuringElement, 
     })
 }
 
-/// Runs items in reverse order: results must not depend on the order.
+/// Runs chunks last to first: results must not depend on the order.
 struct Reverse;
 
-impl Driver for Reverse {
-    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
-    where
-        F: Fn(usize) + Sync,
-    {
-        (0..n).rev().for_each(f);
-        Ok(())
-    }
-}
-
-/// Runs items on three scoped threads, as a host pool would.
-struct Threads;
-
-impl Driver for Threads {
-    fn for_each<F>(&self, n: usize, f: F) -> Result<(), OpError>
-    where
-        F: Fn(usize) + Sync,
-    {
-        let next = AtomicUsize::new(0);
-        std::thread::scope(|s| {
-            for _ in 0..3 {
-                s.spawn(|| loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= n {
-                        break;
-                    }
-                    f(i);
-                });
-            }
-        });
+impl Parallel for Reverse {
+    fn for_each(&self, n: usize, grain: usize, f: &(dyn Fn(Range<usize>) + Sync)) -> Result<(), OpError> {
+        let grain = grain.max(1);
+        let chunks: Vec<Range<usize>> = (0..n).step_by(grain).map(|b| b..n.min(b + grain)).collect();
+        chunks.into_iter().rev().for_each(f);
         Ok(())
     }
 }
@@ -111,16 +87,9 @@ fn run_tuned<T: MorphPixel>(
     {
         let mut dst = out.view_mut();
         if erosion {
-            window::<T, Min, _>(&Sequential, src.view(), &Plan::new(se), &mut dst, tuning).unwrap();
+            window::<T, Min, _>(&Serial, src.view(), &Plan::new(se), &mut dst, tuning).unwrap();
         } else {
-            window::<T, Max, _>(
-                &Sequential,
-                src.view(),
-                &Plan::new(&se.reflected()),
-                &mut dst,
-                tuning,
-            )
-            .unwrap();
+            window::<T, Max, _>(&Serial, src.view(), &Plan::new(&se.reflected()), &mut dst, tuning).unwrap();
         }
     }
     out.finish(T::default())
@@ -163,12 +132,12 @@ fn run_kernel<T: MorphPixel>(src: &Image<T>, se: &StructuringElement, erosion: b
 
 /// A same-format kernel run sequentially.
 type SameFormatKernel<T> =
-    fn(&Sequential, ImageView<'_, T>, &StructuringElement, &mut ImageMut<'_, T>) -> Result<(), OpError>;
+    fn(&Serial, ImageView<'_, T>, &StructuringElement, &mut ImageMut<'_, T>) -> Result<(), OpError>;
 
 /// Runs a same-format operation into a padded buffer.
 fn run_op<T: MorphPixel>(src: &Image<T>, se: &StructuringElement, op: SameFormatKernel<T>) -> Image<T> {
     let mut out = Padded::new(src.width(), src.height(), T::default());
-    op(&Sequential, src.view(), se, &mut out.view_mut()).unwrap();
+    op(&Serial, src.view(), se, &mut out.view_mut()).unwrap();
     out.finish(T::default())
 }
 
@@ -492,27 +461,20 @@ fn nan_in_the_middle_of_a_tall_image_matches_the_reference() {
     for text in ["square:3", "square:15", "rect:5x31", "disk:3"] {
         let s = se(text);
         assert_erosion_and_dilation_match_the_reference(&img, &s, text);
-        let g = run_f32(|d| gradient(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        let g = run_f32(|d| gradient(&Serial, img.view(), &s, d).unwrap(), w, h);
         assert_eq!(
             bits(g.pixels()),
             bits(&reference_gradient(&img, &s)),
             "{text} gradient"
         );
-        let l = run_f32(|d| laplacian(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        let l = run_f32(|d| laplacian(&Serial, img.view(), &s, d).unwrap(), w, h);
         assert_eq!(
             bits(l.pixels()),
             bits(&reference_laplacian(&img, &s)),
             "{text} laplacian"
         );
         let (mut rho, mut lap) = (Image::<f32>::new(w, h), Image::<f32>::new(w, h));
-        gradient_laplacian(
-            &Sequential,
-            img.view(),
-            &s,
-            &mut rho.view_mut(),
-            &mut lap.view_mut(),
-        )
-        .unwrap();
+        gradient_laplacian(&Serial, img.view(), &s, &mut rho.view_mut(), &mut lap.view_mut()).unwrap();
         assert_eq!(bits(rho.pixels()), bits(g.pixels()), "{text} fused gradient");
         assert_eq!(bits(lap.pixels()), bits(l.pixels()), "{text} fused laplacian");
     }
@@ -526,33 +488,21 @@ fn every_driver_gives_the_same_bits() {
     for text in ["square:3", "square:15", "rect:31x9", "disk:4", "cross:7"] {
         let s = se(text);
         let mut outs = Vec::new();
-        for driver in 0..3 {
+        let (mut g, mut gl) = (Vec::new(), Vec::new());
+        for par in [&Serial as &dyn Parallel, &Reverse, &Threads::new(3)] {
             let mut out = Padded::new(67, 150, 0.0f32);
-            {
-                let mut dst = out.view_mut();
-                match driver {
-                    0 => erode(&Sequential, img.view(), &s, &mut dst),
-                    1 => erode(&Reverse, img.view(), &s, &mut dst),
-                    _ => erode(&Threads, img.view(), &s, &mut dst),
-                }
-                .unwrap();
-            }
+            erode(par, img.view(), &s, &mut out.view_mut()).unwrap();
             outs.push(bits(out.finish(0.0).pixels()));
+            let out = run_f32(|dst| gradient(par, img.view(), &s, dst).unwrap(), 67, 150);
+            g.push(bits(out.pixels()));
+            let (mut rho, mut lap) = (Image::<f32>::new(67, 150), Image::<f32>::new(67, 150));
+            gradient_laplacian(par, img.view(), &s, &mut rho.view_mut(), &mut lap.view_mut()).unwrap();
+            assert_eq!(bits(rho.pixels()), g[0], "{text}: gradient_laplacian's gradient");
+            gl.push(bits(lap.pixels()));
         }
         assert!(outs.windows(2).all(|p| p[0] == p[1]), "{text}");
-        let mut g = Vec::new();
-        for driver in 0..2 {
-            let out = run_f32(
-                |dst| match driver {
-                    0 => gradient(&Sequential, img.view(), &s, dst).unwrap(),
-                    _ => gradient(&Threads, img.view(), &s, dst).unwrap(),
-                },
-                67,
-                150,
-            );
-            g.push(bits(out.pixels()));
-        }
-        assert_eq!(g[0], g[1], "{text}");
+        assert!(g.windows(2).all(|p| p[0] == p[1]), "{text}");
+        assert!(gl.windows(2).all(|p| p[0] == p[1]), "{text}");
     }
 }
 
@@ -576,9 +526,9 @@ fn gradient_and_laplacian_of_a_step() {
     // A vertical step 0 | 10 (f32): ρ = 5 on both sides of it, Λ = ±5.
     let img = Image::from_fn(4, 1, |x, _| if x < 2 { 0.0f32 } else { 10.0 });
     let s = se("square:3");
-    let g = run_f32(|d| gradient(&Sequential, img.view(), &s, d).unwrap(), 4, 1);
+    let g = run_f32(|d| gradient(&Serial, img.view(), &s, d).unwrap(), 4, 1);
     assert_eq!(g.pixels(), &[0.0, 5.0, 5.0, 0.0]);
-    let l = run_f32(|d| laplacian(&Sequential, img.view(), &s, d).unwrap(), 4, 1);
+    let l = run_f32(|d| laplacian(&Serial, img.view(), &s, d).unwrap(), 4, 1);
     assert_eq!(l.pixels(), &[0.0, 5.0, -5.0, 0.0]);
 }
 
@@ -726,7 +676,7 @@ proptest! {
             }
         }
         let (w, h) = (img.width(), img.height());
-        let g = run_f32(|d| gradient(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        let g = run_f32(|d| gradient(&Serial, img.view(), &s, d).unwrap(), w, h);
         let expect = Image::from_vec(w, h, reference_gradient(&img, &s));
         prop_assert!(same_bits(&g, &expect));
     }
@@ -781,7 +731,7 @@ proptest! {
                     for y in 0..img.height() {
                         dst.row_mut(y).copy_from_slice(&start.pixels()[y * img.width()..(y + 1) * img.width()]);
                     }
-                    hat(&Sequential, img.view(), &mut dst, kind, isa).unwrap();
+                    hat(&Serial, img.view(), &mut dst, kind, isa).unwrap();
                 }
                 let out = out.finish(0);
                 for ((&x, &v), &o) in img.pixels().iter().zip(start.pixels()).zip(out.pixels()) {
@@ -816,14 +766,14 @@ proptest! {
         let (w, h) = (img.width(), img.height());
         let (g_ref, l_ref) = (reference_gradient(&img, &s), reference_laplacian(&img, &s));
         for t in tunings(band) {
-            let g = run_f32(|d| derive(&Sequential, img.view(), &s, d, Derived::Gradient, t).unwrap(), w, h);
+            let g = run_f32(|d| derive(&Serial, img.view(), &s, d, Derived::Gradient, t).unwrap(), w, h);
             prop_assert_eq!(bits(g.pixels()), bits(&g_ref));
-            let l = run_f32(|d| derive(&Sequential, img.view(), &s, d, Derived::Laplacian, t).unwrap(), w, h);
+            let l = run_f32(|d| derive(&Serial, img.view(), &s, d, Derived::Laplacian, t).unwrap(), w, h);
             prop_assert_eq!(bits(l.pixels()), bits(&l_ref));
             // Both at once.
             let mut rho = Padded::new(w, h, -7.0f32);
             let mut lap = Padded::new(w, h, -7.0f32);
-            gradient_laplacian_tuned(&Sequential, img.view(), &s, &mut rho.view_mut(), &mut lap.view_mut(), t)
+            gradient_laplacian_tuned(&Serial, img.view(), &s, &mut rho.view_mut(), &mut lap.view_mut(), t)
                 .unwrap();
             prop_assert_eq!(bits(rho.finish(-7.0).pixels()), bits(&g_ref));
             prop_assert_eq!(bits(lap.finish(-7.0).pixels()), bits(&l_ref));
@@ -833,9 +783,9 @@ proptest! {
     #[test]
     fn f32_gradient_and_laplacian_match_the_reference(img in arb_f32_image(), s in arb_se()) {
         let (w, h) = (img.width(), img.height());
-        let g = run_f32(|d| gradient(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        let g = run_f32(|d| gradient(&Serial, img.view(), &s, d).unwrap(), w, h);
         prop_assert_eq!(bits(g.pixels()), bits(&reference_gradient(&img, &s)));
-        let l = run_f32(|d| laplacian(&Sequential, img.view(), &s, d).unwrap(), w, h);
+        let l = run_f32(|d| laplacian(&Serial, img.view(), &s, d).unwrap(), w, h);
         prop_assert_eq!(bits(l.pixels()), bits(&reference_laplacian(&img, &s)));
     }
 
@@ -844,9 +794,9 @@ proptest! {
         let (w, h) = (img.width(), img.height());
         let d = run_kernel(&img, &s, false);
         let e = run_kernel(&img, &s, true);
-        let direct = run_f32(|o| gradient(&Sequential, img.view(), &s, o).unwrap(), w, h);
+        let direct = run_f32(|o| gradient(&Serial, img.view(), &s, o).unwrap(), w, h);
         let shared = run_f32(
-            |o| gradient_from(&Sequential, AnyImage::Gray16(d.view()), AnyImage::Gray16(e.view()), o).unwrap(),
+            |o| gradient_from(&Serial, AnyImage::Gray16(d.view()), AnyImage::Gray16(e.view()), o).unwrap(),
             w,
             h,
         );
@@ -862,7 +812,7 @@ proptest! {
                         stream: Some(true),
                         plain: true,
                     };
-                    from_pair(&Sequential, None, AnyImage::Gray16(d.view()), AnyImage::GrayF32(ef.view()), o, t)
+                    from_pair(&Serial, None, AnyImage::Gray16(d.view()), AnyImage::GrayF32(ef.view()), o, t)
                         .unwrap()
                 },
                 w,
@@ -870,11 +820,11 @@ proptest! {
             );
             prop_assert_eq!(bits(direct.pixels()), bits(mixed.pixels()));
         }
-        let direct = run_f32(|o| laplacian(&Sequential, img.view(), &s, o).unwrap(), w, h);
+        let direct = run_f32(|o| laplacian(&Serial, img.view(), &s, o).unwrap(), w, h);
         let shared = run_f32(
             |o| {
                 laplacian_from(
-                    &Sequential,
+                    &Serial,
                     AnyImage::Gray16(img.view()),
                     AnyImage::Gray16(d.view()),
                     AnyImage::Gray16(e.view()),

@@ -2,14 +2,16 @@
 //! struct sizes, taken from the environment when it is loaded, so one
 //! library exercises the host's whole compatibility matrix:
 //!
-//! * `ABI_SKEW_MINOR`: the minor version it claims;
+//! * `ABI_SKEW_MINOR`: the minor version it claims (below 2, its operator
+//!   descriptors carry no `check` entry, as a build for 1.0 or 1.1 has a
+//!   zero reserved word there);
 //! * `ABI_SKEW_CALL`, `ABI_SKEW_HOST_API`, `ABI_SKEW_DESCRIPTOR`: signed byte
 //!   deltas added to the call, host-API and operator-descriptor sizes it
 //!   claims it was built with (positive: a newer build, negative: an older
 //!   one);
 //! * `ABI_SKEW_BAD_MAGIC`: when set, the header does not start with the magic.
 
-use mmpipe_plugin_api::abi::PluginHeader;
+use mmpipe_plugin_api::abi::{OpDescriptor, PluginHeader};
 use mmpipe_plugin_api::operator::ExportedPlugin;
 use mmpipe_plugin_api::{AnyImage, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext};
 use std::sync::OnceLock;
@@ -18,13 +20,15 @@ use std::sync::OnceLock;
 struct Copy;
 
 impl Operator for Copy {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("skew_copy", "Copies a gray8 image")
             .input(PortSpec::image("image", &[PixelFormat::Gray8]))
             .output(PortSpec::image("image", &[PixelFormat::Gray8]).same_size_as("image"))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         let AnyImage::Gray8(img) = ctx.image("image")? else {
             return Err(OpError::invalid_input("gray8 only"));
         };
@@ -33,7 +37,11 @@ impl Operator for Copy {
     }
 }
 
-struct Skewed(PluginHeader);
+/// The claimed header and the descriptors it points to.
+struct Skewed {
+    header: PluginHeader,
+    _ops: Vec<OpDescriptor>,
+}
 // SAFETY: built once, never mutated; its pointers point into the plugin's
 // own static data.
 unsafe impl Sync for Skewed {}
@@ -64,7 +72,17 @@ pub extern "C" fn mmpipe_plugin_entry() -> *const PluginHeader {
         header.call_size = delta("ABI_SKEW_CALL", header.call_size);
         header.host_api_size = delta("ABI_SKEW_HOST_API", header.host_api_size);
         header.op_descriptor_size = delta("ABI_SKEW_DESCRIPTOR", header.op_descriptor_size);
-        Skewed(header)
+        let mut ops: Vec<OpDescriptor> = (0..header.op_count)
+            // SAFETY: the SDK's header lists `op_count` descriptors, alive forever.
+            .map(|i| unsafe { std::ptr::read(header.ops.add(i)) })
+            .collect();
+        if header.abi_minor < 2 {
+            for op in &mut ops {
+                op.check = None;
+            }
+        }
+        header.ops = ops.as_ptr();
+        Skewed { header, _ops: ops }
     });
-    &skewed.0
+    &skewed.header
 }

@@ -6,13 +6,15 @@ use mmpipe_plugin_api::{OpError, OpSchema, Operator, PixelFormat, PortSpec, RunC
 struct Explode;
 
 impl Operator for Explode {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("explode", "Panics, on purpose")
             .input(PortSpec::image("image", &PixelFormat::ALL))
             .output(PortSpec::image("image", &PixelFormat::ALL))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         let img = ctx.image("image")?;
         // Panic inside a parallel task, the hardest place to catch it.
         ctx.parallel_for(img.height(), 1, |rows| {
@@ -27,13 +29,15 @@ impl Operator for Explode {
 struct PanicNow;
 
 impl Operator for PanicNow {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("panic_now", "Panics in its own thread, on purpose")
             .input(PortSpec::image("image", &PixelFormat::ALL))
             .output(PortSpec::image("image", &PixelFormat::ALL))
     }
 
-    fn run(&self, _ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, _ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         panic!("deliberate test panic in run");
     }
 }

@@ -7,13 +7,15 @@ use mmpipe_plugin_api::{AnyImage, OpError, OpSchema, Operator, PixelFormat, Port
 struct Invert;
 
 impl Operator for Invert {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("invert", "Not a complement at all: writes 7 everywhere")
             .input(PortSpec::image("image", &[PixelFormat::Gray8]))
             .output(PortSpec::image("image", &[PixelFormat::Gray8]).same_size_as("image"))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         let AnyImage::Gray8(img) = ctx.image("image")? else {
             return Err(OpError::invalid_input("gray8 only"));
         };

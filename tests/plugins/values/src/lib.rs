@@ -6,6 +6,8 @@ use mmpipe_plugin_api::{AnyImage, OpError, OpSchema, Operator, PixelFormat, Port
 struct Stats;
 
 impl Operator for Stats {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new(
             "stats",
@@ -17,7 +19,7 @@ impl Operator for Stats {
         .output(PortSpec::path("corners"))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         let AnyImage::Gray8(img) = ctx.image("image")? else {
             return Err(OpError::invalid_input("gray8 only"));
         };
@@ -56,6 +58,8 @@ impl Operator for Stats {
 struct Scale;
 
 impl Operator for Scale {
+    type Params = ();
+
     fn schema(&self) -> OpSchema {
         OpSchema::new("scale", "Multiplies every pixel by a scalar input, saturating")
             .input(PortSpec::image("image", &[PixelFormat::Gray8]))
@@ -63,7 +67,7 @@ impl Operator for Scale {
             .output(PortSpec::image("image", &[PixelFormat::Gray8]))
     }
 
-    fn run(&self, ctx: &RunContext<'_>) -> Result<(), OpError> {
+    fn run(&self, ctx: &RunContext<'_>, _: &()) -> Result<(), OpError> {
         let AnyImage::Gray8(img) = ctx.image("image")? else {
             return Err(OpError::invalid_input("gray8 only"));
         };
