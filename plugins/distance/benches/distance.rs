@@ -4,7 +4,7 @@
 //! * `*` (no suffix): independent random pixels, about 10% true (the
 //!   comparison image of the performance targets);
 //! * `*_blobs`: blobs covering 10% (smoothed noise above its 90% quantile,
-//!   like the images of `framework/bench/peers.py`): distances up to ~75 px,
+//!   like the images of `dev/bench/peers.py`): distances up to ~75 px,
 //!   where the Euclidean rows fall back to the envelope scan more often;
 //! * `edt_sparse`: 0.01% true pixels, where the envelope scan does nearly
 //!   all the work.

@@ -2,7 +2,7 @@
 //! SDK's serial band driver; the host's pool adds threads on top): `gaussian`
 //! at σ = 1, 2, 5 for 8-bit and float images, `variance` with 3 × 3 and
 //! 15 × 15 windows. The peer comparison (OpenCV and others, at every thread
-//! count) lives in `framework/bench/run-peers.sh`.
+//! count) lives in `dev/bench/run-peers.sh`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use mmpipe_filters::kernels::{self, Border};

@@ -10,7 +10,7 @@
 //! `floor(truncate·σ + 0.5)`, applied separably with `reflect101` borders by
 //! default. This file is the operator glue; the kernels live in [`kernels`]
 //! and [`variance`], and both are measured against OpenCV
-//! (`framework/bench/run-peers.sh`), which is why their inner loops are
+//! (`dev/bench/run-peers.sh`), which is why their inner loops are
 //! compiled for AVX2 as well ([`isa`], the crate's `unsafe`, with the
 //! float-to-integer conversion of every output pixel in [`kernels`]). Rows
 //! are cut into bands by the SDK's safe

@@ -2,15 +2,15 @@
 # Times mmpipe's planning operators beside their peers, in one run on one
 # machine, and writes docs/benchmarks-planning.md (issue #5):
 #
-#   framework/bench/planning-peers.sh [--repeat R] [--frames N] [--fps-runs K]
+#   dev/bench/planning-peers.sh [--repeat R] [--frames N] [--fps-runs K]
 #       [--per-map P] [--maps DIR] [--only PARTS] [--no-criterion] [--out FILE]
 #
 # - landmap on a 4096 x 4096 random map (about 10 % obstacles, square:3,
 #   step 8) through `mmpipe apply landmap --repeat R`, against the chessboard
-#   distance transform of the Rust crate imageproc (framework/bench/
+#   distance transform of the Rust crate imageproc (dev/bench/
 #   imageproc-peer), at 1 thread and at all threads;
 # - frames per second of land map + weighted plan on N generated 640 x 480
-#   rooms (framework/bench/pipelines/frame-plan.toml, `mmpipe run --frames`),
+#   rooms (dev/bench/pipelines/frame-plan.toml, `mmpipe run --frames`),
 #   K sequences at 1 and at all threads, and the criterion bench
 #   frame/640x480 unless --no-criterion;
 # - astar per query on the 512 x 512 Moving AI maps of DIR (default
@@ -25,7 +25,7 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
-COMMAND="framework/bench/planning-peers.sh${*:+ $*}"
+COMMAND="dev/bench/planning-peers.sh${*:+ $*}"
 
 REPEAT=15
 FRAMES=200
@@ -83,7 +83,7 @@ pip_peer tcod tcod.path
 pip_peer nano-astar nano_astar
 
 # The imageproc peer (a workspace of its own, as in run-peers.sh).
-PEER_DIR="$ROOT/framework/bench/imageproc-peer"
+PEER_DIR="$ROOT/dev/bench/imageproc-peer"
 PEER_TARGET="$ROOT/target/bench-imageproc"
 PEER_BIN="$PEER_TARGET/release/mmpipe-imageproc-peer"
 if [[ ",$ONLY," == *",landmap,"* ]]; then
@@ -109,4 +109,4 @@ ARGS=(--root "$ROOT" --mmpipe "$MMPIPE" --imageproc "$PEER_BIN" --imageproc-vers
 say "timing"
 # OpenBLAS tuning variables slow numpy down on some processors; nothing here
 # uses BLAS, so they are cleared for the measurement only.
-env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$VENV/bin/python" "$ROOT/framework/bench/planning_peers.py" "${ARGS[@]}"
+env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$VENV/bin/python" "$ROOT/dev/bench/planning_peers.py" "${ARGS[@]}"

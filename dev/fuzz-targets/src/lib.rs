@@ -10,7 +10,7 @@
 //! Refusals with a clear message are the expected outcome of most inputs.
 //!
 //! The bodies are plain functions of a plugin [`Registry`] and the input
-//! bytes. The `cargo fuzz` crate in `framework/fuzz` calls them with the
+//! bytes. The `cargo fuzz` crate in `dev/fuzz` calls them with the
 //! plugins linked in as Rust libraries (so the fuzzer's coverage reaches
 //! inside the operators); the test suite replays them on stable Rust, with
 //! the shipped plugin libraries loaded the usual way, over seeds, random

@@ -4,7 +4,7 @@
 # baselines on the same metric (Otsu's threshold; the mean-gradient threshold
 # of the paper's Fig. 7a), and writes docs/mgt-calibration.md.
 #
-#   framework/bench/mgt-calibration.sh [PAIRS_CSV]
+#   dev/bench/mgt-calibration.sh [PAIRS_CSV]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 pairs="${1:-../shared/data/segmentation/index.csv}"
@@ -24,7 +24,7 @@ for rule in bright dark paper; do
 done
 cal mean-edges pipelines/mgt.toml --set sweep.param=symbols.threshold --set 'sweep.values=["mean"]'
 cal mean-bright pipelines/mgt-regions.toml --set sweep.param=symbols.threshold --set 'sweep.values=["mean"]'
-cal otsu framework/bench/pipelines/otsu-baseline.toml
+cal otsu dev/bench/pipelines/otsu-baseline.toml
 python3 - "$work" "$pairs" <<'PY'
 import csv, sys, datetime, pathlib
 work, pairs = pathlib.Path(sys.argv[1]), sys.argv[2]
@@ -60,7 +60,7 @@ out = ["# MGT calibration on real images", "",
        "`../shared/data/segmentation` (Weizmann horses, GrabCut, ISBI 2012 EM), each rule at its best "
        "threshold fraction `f` (MGT = f · max ρ, swept over 0.05 … 0.95 in steps of 0.05; the value is "
        "shown as Δp @ f). Flow: Table 4 as in `pipelines/mgt.toml` (Gaussian σ = 1, 3×3 square SE).", "",
-       "Produced by `framework/bench/mgt-calibration.sh` on " + datetime.date.today().isoformat() + ".", "",
+       "Produced by `dev/bench/mgt-calibration.sh` on " + datetime.date.today().isoformat() + ".", "",
        "| method | " + " | ".join(f"{n} (n = {counts.get(n, '?')})" for n in names) + " |",
        "|---|" + "---|" * len(names)]
 for label, name in rows:

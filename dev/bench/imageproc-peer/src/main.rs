@@ -1,7 +1,7 @@
 //! `mmpipe-imageproc-peer JOBS.json`: times `imageproc` operations for
 //! mmpipe's peer benchmarks and prints one JSON object per job on stdout.
 //!
-//! The harness (`framework/bench/peers.py`) writes the test images as
+//! The harness (`dev/bench/peers.py`) writes the test images as
 //! `.npy` files and a job list; each job names an operation, an input file,
 //! its parameters, a repeat count and a time budget. Inputs are read once and
 //! shared by the jobs; each job runs once to warm up and then `repeat`

@@ -229,7 +229,7 @@ fn replay_one_input_when_asked() {
     let Ok(spec) = std::env::var("MMPIPE_FUZZ_REPLAY") else {
         for (name, _) in targets {
             assert!(repo()
-                .join("framework/fuzz/fuzz_targets")
+                .join("dev/fuzz/fuzz_targets")
                 .join(format!("{name}.rs"))
                 .exists());
         }

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Fills framework/fuzz/corpus/<target>/ with starting inputs: the shipped and
+# Fills dev/fuzz/corpus/<target>/ with starting inputs: the shipped and
 # the deliberately broken pipelines, one small valid file per reader (the
 # first byte picks the reader, see mmpipe_fuzz_targets::READERS), and random
 # bytes for the operators target.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-corpus=framework/fuzz/corpus
+corpus=dev/fuzz/corpus
 mkdir -p "$corpus"/{pipeline,readers,operators}
 cp pipelines/*.toml tests/pipelines/broken/*.toml "$corpus/pipeline/"
 r="$corpus/readers"

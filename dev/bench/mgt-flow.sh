@@ -4,7 +4,7 @@
 # 4096x4096, 1 thread and all threads, in one run; writes
 # docs/benchmarks-mgt.md with the per-node profile of the largest run.
 #
-#   framework/bench/mgt-flow.sh [REPEATS]
+#   dev/bench/mgt-flow.sh [REPEATS]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 repeats="${1:-5}"
@@ -21,12 +21,12 @@ cores=$(nproc)
   echo
   echo "The whole flow of \`pipelines/mgt.toml\` with the paper's five fractions (reading the image and"
   echo "the ideal, Table 4 steps 1–7, writing the chosen segmentation), against the same flow written"
-  echo "plainly with OpenCV + NumPy (\`framework/bench/mgt_flow.py\`), on a generated scene."
+  echo "plainly with OpenCV + NumPy (\`dev/bench/mgt_flow.py\`), on a generated scene."
   echo "Median of $repeats runs; mmpipe's time is the run's total wall time (\`--profile\`), Python's the"
   echo "flow's wall time inside the interpreter. Ratio = mmpipe / OpenCV + NumPy (target ≤ 0.33)."
   echo
   echo "Machine: $(lscpu | sed -n 's/^Model name: *//p'), $cores cores. Date: $(date -u +%F)."
-  echo "Command: \`framework/bench/mgt-flow.sh $repeats\`."
+  echo "Command: \`dev/bench/mgt-flow.sh $repeats\`."
   echo
   echo "| size | threads | mmpipe ms | OpenCV + NumPy ms | ratio | met? |"
   echo "|---|---|---|---|---|---|"
@@ -43,7 +43,7 @@ for size in 1024 4096; do
       times+=("$t")
     done
     mm=$(printf '%s\n' "${times[@]}" | sort -g | sed -n "$(( (repeats + 1) / 2 ))p")
-    py=$("$venv/bin/python" framework/bench/mgt_flow.py "$work/scene-$size.png" "$work/ideal-$size.png" \
+    py=$("$venv/bin/python" dev/bench/mgt_flow.py "$work/scene-$size.png" "$work/ideal-$size.png" \
            "$work/py-$size.png" $threads "$repeats" | python3 -c 'import json,sys; print(json.load(sys.stdin)["median_ms"])')
     python3 - "$size" "$threads" "$mm" "$py" >> "$work/report.md" <<'PY'
 import sys

@@ -3,12 +3,12 @@
 # and the Rust crate imageproc) on the same 4096 x 4096 images, in one run,
 # and writes docs/benchmarks.md. Run it again at any time to refresh the page.
 #
-#   framework/bench/run-peers.sh [--repeat R] [--rounds N] [--only REGEX] [--out FILE]
+#   dev/bench/run-peers.sh [--repeat R] [--rounds N] [--only REGEX] [--out FILE]
 #
 # Steps: build mmpipe and its plugins in release mode; create (or reuse) a
 # Python environment in target/bench-venv with the Python peers from PyPI (a
 # package that fails to install is left out and marked n/a in the table);
-# build the imageproc peer (framework/bench/imageproc-peer, a workspace of
+# build the imageproc peer (dev/bench/imageproc-peer, a workspace of
 # its own, built into target/bench-imageproc); then peers.py generates the
 # images, times everything at 1 thread and at all threads, and writes the
 # report. A full run (5 rounds) takes about 10-15 minutes on 2 cores.
@@ -16,7 +16,7 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
-COMMAND="framework/bench/run-peers.sh${*:+ $*}"
+COMMAND="dev/bench/run-peers.sh${*:+ $*}"
 
 REPEAT=7
 ROUNDS=5
@@ -62,7 +62,7 @@ pip_peer scipy scipy scipy.ndimage
 pip_peer scikit-image scikit-image skimage
 pip_peer DIPlib diplib diplib
 
-PEER_DIR="$ROOT/framework/bench/imageproc-peer"
+PEER_DIR="$ROOT/dev/bench/imageproc-peer"
 PEER_TARGET="$ROOT/target/bench-imageproc"
 PEER_BIN="$PEER_TARGET/release/mmpipe-imageproc-peer"
 say "building the imageproc peer"
@@ -81,4 +81,4 @@ ARGS=(--root "$ROOT" --repeat "$REPEAT" --rounds "$ROUNDS" --imageproc "$PEER_BI
 say "timing (this takes a while)"
 # OpenBLAS tuning variables slow numpy down on some processors; the peers
 # here do not use BLAS, so they are cleared for the measurement only.
-env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$VENV/bin/python" "$ROOT/framework/bench/peers.py" "${ARGS[@]}"
+env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE "$VENV/bin/python" "$ROOT/dev/bench/peers.py" "${ARGS[@]}"
