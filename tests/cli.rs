@@ -266,6 +266,41 @@ fn the_operator_reference_matches_the_schemas() {
     );
 }
 
+/// `docs/diagnostics.md` is generated from the host's code registry by
+/// `mmpipe docs --diagnostics`; it must not drift either.
+#[test]
+fn the_diagnostic_codes_page_matches_the_registry() {
+    let (code, out, err) = run(mmpipe().args(["docs", "--diagnostics"]));
+    assert_eq!(code, 0, "{err}");
+    let path = crate::support::repo().join("docs/diagnostics.md");
+    if std::env::var_os("MMPIPE_UPDATE_DOCS").is_some() {
+        std::fs::write(&path, &out).unwrap();
+        return;
+    }
+    let on_disk = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        on_disk == out,
+        "docs/diagnostics.md is out of date: run `MMPIPE_UPDATE_DOCS=1 cargo test --test integration the_diagnostic_codes`"
+    );
+}
+
+/// Issue 15: `mmpipe explain CODE` describes every code a diagnostic
+/// prints, with or without the `mmpipe::` prefix.
+#[test]
+fn issue_15_explain_describes_every_diagnostic_code() {
+    for code in mmpipe_host::Code::ALL {
+        let (status, out, err) = run(mmpipe().args(["explain", code.as_str()]));
+        assert_eq!(status, 0, "{err}");
+        assert!(out.starts_with(code.as_str()) && out.contains("What to do:"), "{out}");
+    }
+    let (status, out, _) = run(mmpipe().args(["explain", "out_of_range"]));
+    assert_eq!(status, 0);
+    assert!(out.contains("outside the parameter's declared range"), "{out}");
+    let (status, _, err) = run(mmpipe().args(["explain", "no_such_code"]));
+    assert_eq!(status, 2);
+    assert!(err.contains("mmpipe docs --diagnostics"), "{err}");
+}
+
 #[test]
 fn batches_go_on_past_a_bad_input_and_shards_split_the_work() {
     let dir = temp_dir("batch");

@@ -131,7 +131,7 @@ pub fn readers(registry: &Registry, data: &[u8]) {
             && checked
                 .problems
                 .iter()
-                .all(|p| p.code == "mmpipe::invalid_param" && p.message.starts_with("parameter `index`"));
+                .all(|p| p.code == mmpipe_host::Code::InvalidParam && p.message.starts_with("parameter `index`"));
         let rendered = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);
         assert!(index_refused, "the reader pipeline was refused:\n{rendered}");
         return;

@@ -126,8 +126,17 @@ enum Command {
         #[arg(long, value_enum, default_value_t = GraphFormat::Dot)]
         format: GraphFormat,
     },
-    /// Print the reference of every loaded operator as Markdown.
-    Docs,
+    /// Print the reference of every loaded operator as Markdown (docs/reference.md).
+    Docs {
+        /// Print the diagnostic codes instead (docs/diagnostics.md).
+        #[arg(long)]
+        diagnostics: bool,
+    },
+    /// Explain a diagnostic code (`mmpipe explain out_of_range`), like `rustc --explain`.
+    Explain {
+        /// The code, with or without `mmpipe::`.
+        code: String,
+    },
     /// Create a new plugin crate: the crate of docs/plugin-guide.md, named NAME.
     NewPlugin {
         /// Crate name (the operator is named after it, `-` becoming `_`).
@@ -491,11 +500,24 @@ fn main() -> ExitCode {
                 Err(e) => report::usage_error(&e),
             }
         }
-        Command::Docs => {
+        Command::Docs { diagnostics: true } => {
+            print!("{}", mmpipe_host::codes::reference());
+            ExitCode::SUCCESS
+        }
+        Command::Docs { diagnostics: false } => {
             let registry = load_registry(&cli.global);
             print!("{}", docs::reference(&registry));
             ExitCode::SUCCESS
         }
+        Command::Explain { code } => match mmpipe_host::Code::parse(code) {
+            Some(code) => {
+                print!("{}", code.explanation());
+                ExitCode::SUCCESS
+            }
+            None => report::usage_error(&format!(
+                "`{code}` is not a diagnostic code (`mmpipe docs --diagnostics` lists them all)"
+            )),
+        },
         Command::Calibrate(args) => {
             let registry = load_registry(&cli.global);
             let rt = match runtime(&cli.global) {

@@ -99,7 +99,7 @@ pub fn problems_json(file: &Path, checked: &mmpipe_host::Checked) -> serde_json:
         .iter()
         .map(|p| {
             serde_json::json!({
-                "code": p.code,
+                "code": p.code.as_str(),
                 "severity": if p.warning { "warning" } else { "error" },
                 "message": p.message,
                 "location": p.labels.first().map(|(s, _)| checked.sources.location(*s)),

@@ -6,6 +6,7 @@
 //! overrides (`--set node.param=value`), which get a source of their own so
 //! a bad override is shown with a caret under the override.
 
+use crate::codes::Code;
 use miette::{Diagnostic, LabeledSpan, NamedSource, Severity, SourceCode};
 use std::fmt;
 use std::sync::Arc;
@@ -71,8 +72,8 @@ impl Sources {
 /// One problem found in a pipeline.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
-    /// Stable identifier (`mmpipe::unknown_op`).
-    pub code: &'static str,
+    /// Stable identifier (`mmpipe::unknown_op`): see [`Code`].
+    pub code: Code,
     /// What is wrong, in one sentence.
     pub message: String,
     /// Where, with a short label each; the first is the primary location.
@@ -85,12 +86,7 @@ pub struct Problem {
 
 impl Problem {
     /// An error at `span`.
-    pub fn error(
-        code: &'static str,
-        message: impl Into<String>,
-        span: Span,
-        label: impl Into<String>,
-    ) -> Self {
+    pub fn error(code: Code, message: impl Into<String>, span: Span, label: impl Into<String>) -> Self {
         Problem {
             code,
             message: message.into(),
@@ -154,7 +150,7 @@ impl std::error::Error for ProblemReport<'_> {}
 
 impl Diagnostic for ProblemReport<'_> {
     fn code<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
-        Some(Box::new(self.problem.code))
+        Some(Box::new(self.problem.code.as_str()))
     }
 
     fn severity(&self) -> Option<Severity> {

@@ -22,6 +22,7 @@
 //! sigma = 2.0
 //! ```
 
+use crate::codes::Code;
 use crate::diagnostic::{did_you_mean, Problem, SourceId, Sources, Span};
 use toml::de::{DeTable, DeValue};
 
@@ -100,7 +101,7 @@ fn convert(value: &toml::Spanned<DeValue<'_>>, source: SourceId, depth: usize) -
     let span = Span::new(source, value.span());
     if depth > MAX_DEPTH {
         return Err(Problem::error(
-            "mmpipe::too_deep",
+            Code::TooDeep,
             format!("value nested deeper than {MAX_DEPTH} levels"),
             span,
             "too deep",
@@ -112,7 +113,7 @@ fn convert(value: &toml::Spanned<DeValue<'_>>, source: SourceId, depth: usize) -
             Ok(v) => SKind::Int(v),
             Err(_) => {
                 return Err(Problem::error(
-                    "mmpipe::bad_number",
+                    Code::BadNumber,
                     "integer does not fit in 64 bits",
                     span,
                     "out of range",
@@ -293,7 +294,7 @@ pub const RESERVED_NODE_KEYS: [&str; 3] = ["op", "plugin", "inputs"];
 fn parse_output_ref(value: &SValue, problems: &mut Vec<Problem>) -> Option<OutputRef> {
     let Some(text) = value.as_str() else {
         problems.push(Problem::error(
-            "mmpipe::bad_input",
+            Code::BadInput,
             format!(
                 "an input is written as \"node\" or \"node.port\", found a {}",
                 value.type_name()
@@ -309,7 +310,7 @@ fn parse_output_ref(value: &SValue, problems: &mut Vec<Problem>) -> Option<Outpu
     };
     if node.is_empty() || port.as_deref() == Some("") {
         problems.push(Problem::error(
-            "mmpipe::bad_input",
+            Code::BadInput,
             format!("\"{text}\" is not a node reference"),
             value.span,
             "expected \"node\" or \"node.port\"",
@@ -328,7 +329,7 @@ fn expect_string(value: &SValue, what: &str, problems: &mut Vec<Problem>) -> Opt
         Some(s) => Some((s.to_string(), value.span)),
         None => {
             problems.push(Problem::error(
-                "mmpipe::wrong_type",
+                Code::WrongType,
                 format!("{what} must be a string, found a {}", value.type_name()),
                 value.span,
                 "expected a string",
@@ -341,7 +342,7 @@ fn expect_string(value: &SValue, what: &str, problems: &mut Vec<Problem>) -> Opt
 fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<NodeDecl> {
     let Some(entries) = value.as_table() else {
         problems.push(Problem::error(
-            "mmpipe::wrong_type",
+            Code::WrongType,
             format!(
                 "node `{}` must be a table, found a {}",
                 id.name,
@@ -401,7 +402,7 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
                     }
                 }
                 _ => problems.push(Problem::error(
-                    "mmpipe::wrong_type",
+                    Code::WrongType,
                     format!("`inputs` must be a table of ports, found a {}", v.type_name()),
                     v.span,
                     "expected e.g. { image = \"blur\" }",
@@ -413,7 +414,7 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
     if !op_written {
         problems.push(
             Problem::error(
-                "mmpipe::missing_op",
+                Code::MissingOp,
                 format!("node `{}` has no `op`", id.name),
                 id.span,
                 "this node",
@@ -433,7 +434,7 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
     for e in &errors {
         let range = e.span().unwrap_or(0..0);
         problems.push(Problem::error(
-            "mmpipe::toml_syntax",
+            Code::TomlSyntax,
             format!("invalid TOML: {}", e.message().trim_end()),
             Span::new(source, range),
             "here",
@@ -462,7 +463,7 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
                             .collect()
                     }
                     None => problems.push(Problem::error(
-                        "mmpipe::wrong_type",
+                        Code::WrongType,
                         "`nodes` must be a table of node tables",
                         value.span,
                         "expected [nodes.<id>] tables",
@@ -471,7 +472,7 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
             }
             other => {
                 let mut p = Problem::error(
-                    "mmpipe::unknown_key",
+                    Code::UnknownKey,
                     format!("unknown top-level key `{other}`"),
                     key.span,
                     "not part of a pipeline file",
@@ -487,7 +488,7 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
     if !saw_nodes || doc.nodes.is_empty() {
         let span = Span::new(source, 0..0);
         problems.push(
-            Problem::error("mmpipe::no_nodes", "the pipeline has no nodes", span, "")
+            Problem::error(Code::NoNodes, "the pipeline has no nodes", span, "")
                 .with_help("add nodes as [nodes.<id>] tables, each with an `op`"),
         );
     }
@@ -497,7 +498,7 @@ pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {
 fn parse_sweep(value: &SValue, problems: &mut Vec<Problem>) -> Option<SweepDecl> {
     let Some(entries) = value.as_table() else {
         problems.push(Problem::error(
-            "mmpipe::wrong_type",
+            Code::WrongType,
             "`sweep` must be a table",
             value.span,
             "expected a table",
@@ -530,7 +531,7 @@ fn parse_sweep(value: &SValue, problems: &mut Vec<Problem>) -> Option<SweepDecl>
             "columns" => decl.columns = Some(v.clone()),
             other => {
                 let mut p = Problem::error(
-                    "mmpipe::unknown_key",
+                    Code::UnknownKey,
                     format!("unknown key `{other}` in [sweep]"),
                     key.span,
                     "unknown key",
@@ -549,7 +550,7 @@ fn parse_sweep(value: &SValue, problems: &mut Vec<Problem>) -> Option<SweepDecl>
 fn parse_meta(value: &SValue, meta: &mut Meta, problems: &mut Vec<Problem>) {
     let Some(entries) = value.as_table() else {
         problems.push(Problem::error(
-            "mmpipe::wrong_type",
+            Code::WrongType,
             "`pipeline` must be a table",
             value.span,
             "expected a table",
@@ -570,7 +571,7 @@ fn parse_meta(value: &SValue, meta: &mut Meta, problems: &mut Vec<Problem>) {
                     }
                 }
                 None => problems.push(Problem::error(
-                    "mmpipe::wrong_type",
+                    Code::WrongType,
                     "`inputs` in [pipeline] maps input names to outputs",
                     v.span,
                     "expected e.g. { image = \"scene.image\" }",
@@ -578,7 +579,7 @@ fn parse_meta(value: &SValue, meta: &mut Meta, problems: &mut Vec<Problem>) {
             },
             other => {
                 let mut p = Problem::error(
-                    "mmpipe::unknown_key",
+                    Code::UnknownKey,
                     format!("unknown key `{other}` in [pipeline]"),
                     key.span,
                     "unknown key",
@@ -632,7 +633,7 @@ path = "in.png"
     #[test]
     fn syntax_errors_carry_spans() {
         let (_, problems) = parse_text("[nodes.a]\nop = \n");
-        assert_eq!(problems[0].code, "mmpipe::toml_syntax");
+        assert_eq!(problems[0].code, Code::TomlSyntax);
     }
 
     #[test]

@@ -16,6 +16,7 @@
 
 pub mod atomic;
 pub mod catalogue;
+pub mod codes;
 pub mod data;
 pub mod diagnostic;
 pub mod document;
@@ -28,6 +29,7 @@ pub mod schema_json;
 pub mod sweep;
 pub mod validate;
 
+pub use codes::Code;
 pub use data::{Data, HostImage};
 pub use diagnostic::{Problem, Sources};
 pub use exec::{RunError, RunOutput, Runtime};

@@ -1,0 +1,206 @@
+//! The command line's changes to a pipeline, applied to the document
+//! before it is checked: `--set node.param=value` (and `sweep.key=value`),
+//! and `--input NAME=FILE`, which replaces a declared input by a `load` node.
+//! Each override is a source of its own, so a problem points into the
+//! command line.
+
+use super::absolute;
+use crate::codes::Code;
+use crate::diagnostic::{did_you_mean, Problem, Sources, Span};
+use crate::document::{self, Document, NodeDecl, SKind, SValue};
+use std::path::Path;
+
+/// Applies `node.param=value` overrides; each gets a source of its own.
+pub(super) fn apply_sets(
+    doc: &mut Document,
+    sets: &[String],
+    sources: &mut Sources,
+    problems: &mut Vec<Problem>,
+) {
+    for set in sets {
+        let id = sources.add("--set", set.clone());
+        let Some((target, value_text)) = set.split_once('=') else {
+            problems.push(Problem::error(
+                Code::BadSet,
+                format!("`--set {set}` is not of the form node.param=value"),
+                Span::new(id, 0..set.len()),
+                "expected node.param=value",
+            ));
+            continue;
+        };
+        let Some((node_id, param)) = target.split_once('.') else {
+            problems.push(Problem::error(
+                Code::BadSet,
+                format!("`--set {set}` does not name a node and a parameter"),
+                Span::new(id, 0..target.len()),
+                "expected node.param",
+            ));
+            continue;
+        };
+        let value = document::parse_cli_value(value_text, id, target.len() + 1);
+        let key = document::SKey {
+            name: param.to_string(),
+            span: Span::new(id, node_id.len() + 1..target.len()),
+        };
+        if node_id == "sweep" && !doc.nodes.iter().any(|n| n.id == "sweep") {
+            set_sweep(doc, &key, value, problems);
+            continue;
+        }
+        match doc.nodes.iter_mut().find(|n| n.id == node_id) {
+            Some(node) => match node.params.iter_mut().find(|(k, _)| k.name == param) {
+                Some(entry) => *entry = (key, value),
+                None => node.params.push((key, value)),
+            },
+            None => {
+                let mut p = Problem::error(
+                    Code::UnknownNode,
+                    format!("`--set` names node `{node_id}`, which the pipeline does not have"),
+                    Span::new(id, 0..node_id.len()),
+                    "unknown node",
+                );
+                if let Some(s) = did_you_mean(node_id, doc.nodes.iter().map(|n| n.id.as_str())) {
+                    p = p.with_help(format!("did you mean `{s}`?"));
+                }
+                problems.push(p);
+            }
+        }
+    }
+}
+
+/// Replaces named inputs by `load` nodes reading the given files: every
+/// connection from the declared output is rewired to the new node, and a
+/// producer left without consumers is dropped (it would compute nothing
+/// anyone reads).
+pub(super) fn apply_inputs(
+    doc: &mut Document,
+    inputs: &[String],
+    sources: &mut Sources,
+    problems: &mut Vec<Problem>,
+) {
+    for spec in inputs {
+        let id = sources.add("--input", spec.clone());
+        let Some((name, file)) = spec.split_once('=') else {
+            problems.push(Problem::error(
+                Code::BadInput,
+                format!("`--input {spec}` is not of the form NAME=FILE"),
+                Span::new(id, 0..spec.len()),
+                "expected NAME=FILE",
+            ));
+            continue;
+        };
+        let Some((_, declared)) = doc.meta.inputs.iter().find(|(k, _)| k.name == name).cloned() else {
+            let names: Vec<&str> = doc.meta.inputs.iter().map(|(k, _)| k.name.as_str()).collect();
+            let mut p = Problem::error(
+                Code::UnknownInput,
+                format!("the pipeline has no input named `{name}`"),
+                Span::new(id, 0..name.len()),
+                "unknown input",
+            );
+            p = if names.is_empty() {
+                p.with_help("declare inputs in [pipeline] as inputs = { image = \"node.port\" }")
+            } else {
+                p.with_help(format!("inputs: {}", names.join(", ")))
+            };
+            problems.push(p);
+            continue;
+        };
+        let node_id = format!("input_{name}");
+        let path = absolute(Path::new(file)).to_string_lossy().into_owned();
+        let value_span = Span::new(id, name.len() + 1..spec.len());
+        let matches = |r: &document::OutputRef| {
+            r.node == declared.node
+                && (r.port == declared.port || r.port.is_none() || declared.port.is_none())
+        };
+        for node in &mut doc.nodes {
+            for input in &mut node.inputs {
+                if matches(&input.from) {
+                    input.from = document::OutputRef {
+                        node: node_id.clone(),
+                        port: None,
+                        span: input.from.span,
+                    };
+                }
+            }
+        }
+        let still_used = doc
+            .nodes
+            .iter()
+            .any(|n| n.inputs.iter().any(|i| i.from.node == declared.node));
+        if !still_used {
+            doc.nodes.retain(|n| n.id != declared.node);
+        }
+        doc.nodes.insert(
+            0,
+            NodeDecl {
+                id: node_id,
+                id_span: Span::new(id, 0..name.len()),
+                op: Some(("load".to_string(), Span::new(id, 0..name.len()))),
+                plugin: None,
+                inputs: Vec::new(),
+                params: vec![(
+                    document::SKey {
+                        name: "path".into(),
+                        span: value_span,
+                    },
+                    SValue {
+                        kind: SKind::Str(path),
+                        span: value_span,
+                    },
+                )],
+            },
+        );
+    }
+}
+
+/// `--set sweep.KEY=VALUE`: changes the pipeline's `[sweep]`.
+pub(super) fn set_sweep(
+    doc: &mut Document,
+    key: &document::SKey,
+    value: SValue,
+    problems: &mut Vec<Problem>,
+) {
+    let Some(sweep) = doc.sweep.as_mut() else {
+        problems.push(Problem::error(
+            Code::BadSet,
+            "`--set sweep.*` changes a sweep, but the pipeline has no [sweep]",
+            key.span,
+            "no sweep",
+        ));
+        return;
+    };
+    let text = |v: &SValue| v.as_str().map(|s| (s.to_string(), v.span));
+    let string_key = |slot: &mut Option<(String, Span)>, problems: &mut Vec<Problem>| match text(&value) {
+        Some(t) => *slot = Some(t),
+        None => problems.push(Problem::error(
+            Code::WrongType,
+            format!("`sweep.{}` must be a string", key.name),
+            value.span,
+            "expected a string",
+        )),
+    };
+    match key.name.as_str() {
+        "values" => {
+            sweep.values = Some(value.clone());
+            sweep.range = None;
+        }
+        "range" => {
+            sweep.range = Some(value.clone());
+            sweep.values = None;
+        }
+        "param" => string_key(&mut sweep.param, problems),
+        "metric" => string_key(&mut sweep.metric, problems),
+        "goal" => string_key(&mut sweep.goal, problems),
+        "table" => string_key(&mut sweep.table, problems),
+        "keep" => string_key(&mut sweep.keep, problems),
+        "columns" => sweep.columns = Some(value.clone()),
+        other => problems.push(
+            Problem::error(
+                Code::UnknownKey,
+                format!("unknown key `{other}` in [sweep]"),
+                key.span,
+                "unknown key",
+            )
+            .with_help("[sweep] takes param, values, range, metric, goal, table, keep, columns"),
+        ),
+    }
+}
