@@ -445,8 +445,10 @@ fn issue_14_a_missing_shipped_plugin_is_named_with_where_plugins_were_searched()
     assert!(flat.contains("unknown operator `load`"), "{err}");
     assert!(flat.contains("mmpipe's `io` plugin"), "names the plugin:\n{err}");
     assert!(flat.contains("mmpipe-io"), "names the crate:\n{err}");
+    // The help is wrapped to the terminal's width, possibly inside a path.
+    let squashed: String = err.chars().filter(|c| !c.is_whitespace() && *c != '│').collect();
     assert!(
-        flat.contains(&plugins.display().to_string()),
+        squashed.contains(&plugins.display().to_string()),
         "says where it looked:\n{err}"
     );
 }

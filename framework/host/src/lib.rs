@@ -8,13 +8,15 @@
 //!   into a [`graph::Graph`], reporting every problem with its location
 //!   ([`diagnostic`]);
 //! * [`graph`] plans the run (order, last uses);
-//! * [`exec`] runs it on one thread pool shared with the plugins, with
-//!   host-owned buffers ([`data`], recycled through [`pool`]) and atomic
-//!   file output ([`atomic`]);
+//! * [`exec`] runs it on one thread pool shared with the plugins, calling
+//!   each operator through the plugin API's host side of the ABI (`call`),
+//!   with host-owned buffers ([`data`], recycled through [`pool`]) and
+//!   atomic file output ([`atomic`]);
 //! * [`sweep`] runs parameter sweeps, and [`plot`] charts their trials.
 #![deny(missing_docs)]
 
 pub mod atomic;
+mod call;
 pub mod catalogue;
 pub mod codes;
 pub mod data;

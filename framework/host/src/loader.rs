@@ -15,8 +15,8 @@
 //! never cached: every run looks again.
 
 use crate::schema_json::parse_schema;
-use mmpipe_plugin_api::abi::{self, status, OpDescriptor, PluginHeader, RawCheck, RawParam, RawStr, RunFn};
-use mmpipe_plugin_api::value;
+use mmpipe_plugin_api::abi::{self, OpDescriptor, PluginHeader, RunFn};
+use mmpipe_plugin_api::host;
 use mmpipe_plugin_api::{OpSchema, Value};
 use std::collections::{BTreeMap, HashSet};
 use std::ffi::c_void;
@@ -112,15 +112,7 @@ pub struct OpHandle {
 }
 
 /// Why an operator refused a node's parameters in [`OpHandle::check_params`].
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Refusal {
-    /// The parameter the problem is about (empty when none in particular).
-    pub param: String,
-    /// The operator's message.
-    pub message: String,
-    /// The check panicked (a bug in the plugin, not in the pipeline).
-    pub panicked: bool,
-}
+pub use mmpipe_plugin_api::host::Refusal;
 
 impl OpHandle {
     /// Asks the operator whether it accepts `params` (every parameter of its
@@ -132,55 +124,9 @@ impl OpHandle {
         let Some(check) = self.check else {
             return Ok(());
         };
-        let encoded: Vec<_> = params.iter().map(|(_, v)| value::encode(v)).collect();
-        let raw_params: Vec<RawParam> = params
-            .iter()
-            .zip(&encoded)
-            .map(|((name, _), enc)| RawParam {
-                name: RawStr::borrow(name),
-                value: *enc.raw(),
-            })
-            .collect();
-        let flags: Vec<u8> = connected.iter().map(|&c| u8::from(c)).collect();
-        let mut refusal: Option<(String, String)> = None;
-        let raw = RawCheck {
-            struct_size: abi::CHECK_SIZE,
-            n_params: raw_params.len() as u32,
-            n_inputs: flags.len() as u32,
-            reserved0: 0,
-            params: raw_params.as_ptr(),
-            connected: flags.as_ptr(),
-            ctx: &mut refusal as *mut Option<(String, String)> as *mut c_void,
-            report: report_refusal,
-            reserved: [0; 4],
-        };
         // SAFETY: `check` and `user` come from a loaded descriptor of a
-        // library that is never unloaded; `raw` and everything it points to
-        // live until the call returns.
-        let code = unsafe { check(self.user, &raw) };
-        if code == status::OK {
-            return Ok(());
-        }
-        let (param, message) = refusal.unwrap_or_else(|| {
-            (
-                String::new(),
-                format!("`{}` refused its parameters", self.schema.name),
-            )
-        });
-        Err(Refusal {
-            param,
-            message,
-            panicked: code == status::PANIC,
-        })
-    }
-}
-
-unsafe extern "C" fn report_refusal(ctx: *mut c_void, param: RawStr, message: RawStr) {
-    // SAFETY: `ctx` is the slot of `check_params`, alive for the call; the
-    // plugin passes valid strings.
-    unsafe {
-        let slot = &mut *(ctx as *mut Option<(String, String)>);
-        *slot = Some((param.to_string_lossy(), message.to_string_lossy()));
+        // library that is never unloaded.
+        unsafe { host::check(check, self.user, &self.schema.name, params, connected) }
     }
 }
 

@@ -58,7 +58,7 @@
 //! # }
 //! ```
 //!
-//! Parameters are declared once, as a struct ([`params!`], see [`params`]):
+//! Parameters are declared once, as a struct ([`params!`], see [`params`](mod@params)):
 //! the declaration is the schema the host validates pipelines against
 //! before anything runs, and `run` receives the struct decoded, every rule
 //! of the declaration already checked. The host owns output buffers
@@ -67,10 +67,12 @@
 //! at the boundary and reported as errors.
 //!
 //! [`testing::run`] runs an operator in-process for unit tests, through the
-//! same ABI the host uses.
+//! same ABI the host uses. [`host`] is the host's side of the ABI, for
+//! hosts: mmpipe's own host and the in-process test harness.
 #![deny(missing_docs)]
 
 pub mod abi;
+pub mod host;
 pub mod image;
 pub mod operator;
 pub mod parallel;

@@ -1,23 +1,27 @@
 //! Run an operator in-process, without loading a library: the harness for a
 //! plugin's own unit tests.
 //!
-//! The harness plays the host through the same ABI the real host uses: the
-//! operator's own `check` and `run` trampolines, a host service table,
-//! host-owned buffers with padded rows, one thread and a plain loop for
+//! The harness plays the host through the same ABI, and the same host side
+//! of it ([`crate::host`]), that the real host uses: the operator's own
+//! `check` and `run` trampolines, the one host service table, host-owned
+//! buffers with padded rows, one thread and a plain loop for
 //! `parallel_for`. Parameters are checked as the host's validator checks
 //! them — each value by [`crate::params::check_value`], then the
 //! operator's own rules through its `check` entry — and those not given
 //! take their defaults, so a test sees exactly the refusals a pipeline
 //! author would.
 
-use crate::abi::{self, status, RawCall, RawCheck, RawImage, RawParam, RawStr, RawValue, Status};
+use crate::abi::{status, RawImage, Status};
+use crate::host::{self, CallInput, OutputValue, Services};
 use crate::image::{Image, OwnedImage};
 use crate::operator::{self, DynOperator, ErrorKind, OpError, Operator, Target};
 use crate::params;
 use crate::schema::{OpSchema, PixelFormat};
-use crate::value::{self, Value};
+use crate::value::Value;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::ffi::c_void;
+use std::sync::{Mutex, MutexGuard};
 
 /// An input to [`run`].
 #[derive(Debug, Clone)]
@@ -97,162 +101,107 @@ struct Buffer {
     bytes: Vec<u64>,
 }
 
+/// The harness as the operator's host: what the call produced so far.
 #[derive(Default)]
-struct Ctx {
+struct Harness {
+    recorded: Mutex<Recorded>,
+}
+
+#[derive(Default)]
+struct Recorded {
     outputs: BTreeMap<u32, Result<TestOutput, Buffer>>,
     files: BTreeMap<String, Vec<u8>>,
     error: Option<String>,
 }
 
-unsafe extern "C" fn set_error(ctx: *mut c_void, message: RawStr) {
-    // SAFETY: `ctx` is the harness's `Ctx`, alive for the call.
-    let ctx = unsafe { &mut *(ctx as *mut Ctx) };
-    // SAFETY: the plugin passes a valid string.
-    ctx.error = Some(unsafe { message.to_string_lossy() });
-}
-
-unsafe extern "C" fn log(_ctx: *mut c_void, _level: u32, _message: RawStr) {}
-
-unsafe extern "C" fn alloc_image(
-    ctx: *mut c_void,
-    port: u32,
-    format: u32,
-    width: u32,
-    height: u32,
-    out: *mut RawImage,
-) -> Status {
-    // SAFETY: forwarded from the plugin's call, as received.
-    unsafe { alloc(ctx, port, format, width, height, out, 0) }
-}
-
-/// The harness hands out buffers "for overwrite" filled with 0xA5 bytes, so
-/// that a test of an operator that leaves a pixel unwritten sees garbage
-/// instead of a lucky zero.
-unsafe extern "C" fn alloc_image_for_overwrite(
-    ctx: *mut c_void,
-    port: u32,
-    format: u32,
-    width: u32,
-    height: u32,
-    out: *mut RawImage,
-) -> Status {
-    // SAFETY: forwarded from the plugin's call, as received.
-    unsafe { alloc(ctx, port, format, width, height, out, 0xA5A5_A5A5_A5A5_A5A5) }
-}
-
-/// # Safety
-/// `ctx` is the harness's context and `out` writable, as for every host call.
-unsafe fn alloc(
-    ctx: *mut c_void,
-    port: u32,
-    format: u32,
-    width: u32,
-    height: u32,
-    out: *mut RawImage,
-    fill: u64,
-) -> Status {
-    // SAFETY: harness context, alive for the call.
-    let ctx = unsafe { &mut *(ctx as *mut Ctx) };
-    let Some(pf) = PixelFormat::from_code(format) else {
-        return status::INVALID_PARAM;
-    };
-    if ctx.outputs.contains_key(&port) {
-        return status::INTERNAL;
+impl Harness {
+    fn lock(&self) -> MutexGuard<'_, Recorded> {
+        self.recorded.lock().unwrap_or_else(|e| e.into_inner())
     }
-    let (w, h) = (width as usize, height as usize);
-    let stride = padded_stride(w * pf.bytes_per_pixel());
-    let mut bytes = vec![fill; (stride * h).div_ceil(8).max(1)];
-    let raw = RawImage {
-        format,
-        width,
-        height,
-        reserved: 0,
-        stride,
-        data: bytes.as_mut_ptr() as *mut u8,
-    };
-    // SAFETY: the plugin passes a writable descriptor.
-    unsafe { *out = raw };
-    ctx.outputs.insert(
-        port,
-        Err(Buffer {
-            format: pf,
-            width: w,
-            height: h,
-            bytes,
-        }),
-    );
-    status::OK
+}
+
+// SAFETY: `alloc_image` hands out a fresh `Vec<u64>` per output (so 8-byte
+// aligned, for every pixel type) of `height` rows of `padded_stride` bytes,
+// filled with zeros or the 0xA5 pattern, and keeps it, untouched, until
+// `run` unpacks it after the call; `parallel_for` is a plain loop.
+unsafe impl Services for Harness {
+    /// Buffers "for overwrite" (`clear` unset) are filled with 0xA5 bytes,
+    /// so that a test of an operator that leaves a pixel unwritten sees
+    /// garbage instead of a lucky zero.
+    fn alloc_image(
+        &self,
+        port: u32,
+        format: u32,
+        width: u32,
+        height: u32,
+        clear: bool,
+    ) -> Result<RawImage, Status> {
+        let Some(pf) = PixelFormat::from_code(format) else {
+            return Err(status::INVALID_PARAM);
+        };
+        let mut recorded = self.lock();
+        if recorded.outputs.contains_key(&port) {
+            return Err(status::INTERNAL);
+        }
+        let fill = if clear { 0 } else { 0xA5A5_A5A5_A5A5_A5A5 };
+        let (w, h) = (width as usize, height as usize);
+        let stride = padded_stride(w * pf.bytes_per_pixel());
+        let mut bytes = vec![fill; (stride * h).div_ceil(8).max(1)];
+        let raw = RawImage {
+            format,
+            width,
+            height,
+            reserved: 0,
+            stride,
+            data: bytes.as_mut_ptr() as *mut u8,
+        };
+        recorded.outputs.insert(
+            port,
+            Err(Buffer {
+                format: pf,
+                width: w,
+                height: h,
+                bytes,
+            }),
+        );
+        Ok(raw)
+    }
+
+    fn set_output(&self, port: u32, value: OutputValue) -> Status {
+        match value {
+            OutputValue::Value(v) => {
+                self.lock().outputs.insert(port, Ok(TestOutput::Data(v)));
+                status::OK
+            }
+            OutputValue::Invalid(_) | OutputValue::Missing => status::INVALID_PARAM,
+        }
+    }
+
+    fn set_error(&self, message: String) {
+        self.lock().error = Some(message);
+    }
+
+    fn log(&self, _level: u32, _message: &str) {}
+
+    /// One thread, a plain loop.
+    fn parallel_for(&self, chunks: usize, task: &(dyn Fn(usize) + Sync)) {
+        (0..chunks).for_each(task);
+    }
+
+    fn write_file(&self, path: &str, bytes: &[u8]) -> Status {
+        self.lock().files.insert(path.to_string(), bytes.to_vec());
+        status::OK
+    }
+
+    fn is_cancelled(&self) -> bool {
+        false
+    }
 }
 
 /// Rows padded to 8 bytes plus one word, so tests exercise padded strides.
 fn padded_stride(row_bytes: usize) -> usize {
     row_bytes.div_ceil(8) * 8 + 8
 }
-
-unsafe extern "C" fn set_output(ctx: *mut c_void, port: u32, v: *const RawValue) -> Status {
-    // SAFETY: harness context, alive for the call.
-    let ctx = unsafe { &mut *(ctx as *mut Ctx) };
-    // SAFETY: the plugin passes a valid tree.
-    match unsafe { value::decode(&*v) } {
-        Ok(v) => {
-            ctx.outputs.insert(port, Ok(TestOutput::Data(v)));
-            status::OK
-        }
-        Err(_) => status::INVALID_PARAM,
-    }
-}
-
-unsafe extern "C" fn parallel_for(
-    _ctx: *mut c_void,
-    n: usize,
-    grain: usize,
-    task: abi::TaskFn,
-    user: *const c_void,
-) -> Status {
-    let grain = grain.max(1);
-    let mut begin = 0;
-    while begin < n {
-        let end = (begin + grain).min(n);
-        // SAFETY: the plugin's task and its data, valid for the call.
-        unsafe { task(user, begin, end) };
-        begin = end;
-    }
-    status::OK
-}
-
-unsafe extern "C" fn write_file(ctx: *mut c_void, path: RawStr, data: *const u8, len: usize) -> Status {
-    // SAFETY: harness context, alive for the call.
-    let ctx = unsafe { &mut *(ctx as *mut Ctx) };
-    let bytes = if len == 0 {
-        Vec::new()
-    } else {
-        // SAFETY: the plugin passes `len` readable bytes.
-        unsafe { std::slice::from_raw_parts(data, len) }.to_vec()
-    };
-    // SAFETY: as above.
-    ctx.files.insert(unsafe { path.to_string_lossy() }, bytes);
-    status::OK
-}
-
-unsafe extern "C" fn is_cancelled(_ctx: *mut c_void) -> u32 {
-    0
-}
-
-static HOST: abi::HostApi = abi::HostApi {
-    struct_size: abi::HOST_API_SIZE,
-    abi_major: abi::ABI_MAJOR,
-    abi_minor: abi::ABI_MINOR,
-    reserved0: 0,
-    set_error,
-    log,
-    alloc_image,
-    set_output,
-    parallel_for,
-    write_file,
-    is_cancelled,
-    alloc_image_for_overwrite: Some(alloc_image_for_overwrite),
-    reserved: [0; 7],
-};
 
 fn raw_image(img: &OwnedImage) -> RawImage {
     let (format, width, height, data, bpp) = match img {
@@ -335,13 +284,6 @@ impl Target for Local<'_> {
     }
 }
 
-unsafe extern "C" fn report(ctx: *mut c_void, _param: RawStr, message: RawStr) {
-    // SAFETY: `ctx` is the `Option<String>` of `check`, alive for the call.
-    let slot = unsafe { &mut *(ctx as *mut Option<String>) };
-    // SAFETY: the plugin passes a valid string.
-    *slot = Some(unsafe { message.to_string_lossy() });
-}
-
 /// Checks and completes the parameters of a call as the host's validator
 /// does: unknown names and invalid values are refused, defaults filled in.
 fn complete_params(schema: &OpSchema, given: &[(&str, Value)]) -> Result<Vec<(String, Value)>, OpError> {
@@ -391,98 +333,70 @@ pub fn run<O: Operator>(
         }
     }
     let all_params = complete_params(schema, params)?;
-    let encoded: Vec<_> = all_params.iter().map(|(_, v)| value::encode(v)).collect();
-    let raw_params: Vec<RawParam> = all_params
-        .iter()
-        .zip(&encoded)
-        .map(|((name, _), enc)| RawParam {
-            name: RawStr::borrow(name),
-            value: *enc.raw(),
-        })
-        .collect();
-    let data_inputs: Vec<Option<value::Encoded<'_>>> = schema
+    let call_inputs: Vec<CallInput<'_>> = schema
         .inputs
         .iter()
         .map(|port| match inputs.iter().find(|(p, _)| *p == port.name) {
-            Some((_, TestInput::Data(v))) => Some(value::encode(v)),
-            _ => None,
+            Some((_, TestInput::Image(img))) => CallInput::Image(raw_image(img)),
+            Some((_, TestInput::Data(v))) => CallInput::Value(Cow::Borrowed(v)),
+            None => CallInput::None,
         })
-        .collect();
-    let raw_inputs: Vec<RawValue> = schema
-        .inputs
-        .iter()
-        .zip(&data_inputs)
-        .map(
-            |(port, enc)| match (inputs.iter().find(|(p, _)| *p == port.name), enc) {
-                (Some((_, TestInput::Image(img))), _) => {
-                    let mut v = RawValue::none();
-                    v.kind = abi::value_kind::IMAGE;
-                    v.image = raw_image(img);
-                    v
-                }
-                (_, Some(enc)) => *enc.raw(),
-                _ => RawValue::none(),
-            },
-        )
         .collect();
     let user = &target as *const Local<'_> as *const c_void;
 
     // The validator's question first: does the operator accept these
     // parameters with these inputs connected?
-    let connected: Vec<u8> = raw_inputs
+    let connected: Vec<bool> = call_inputs
         .iter()
-        .map(|v| u8::from(v.kind != abi::value_kind::NONE))
+        .map(|i| !matches!(i, CallInput::None))
         .collect();
-    let mut refusal: Option<String> = None;
-    let check = RawCheck {
-        struct_size: abi::CHECK_SIZE,
-        n_params: raw_params.len() as u32,
-        n_inputs: connected.len() as u32,
-        reserved0: 0,
-        params: raw_params.as_ptr(),
-        connected: connected.as_ptr(),
-        ctx: &mut refusal as *mut Option<String> as *mut c_void,
-        report,
-        reserved: [0; 4],
+    // SAFETY: the operator's own trampoline, whose `user` is `target`,
+    // alive until this returns.
+    let checked = unsafe {
+        host::check(
+            operator::check_trampoline::<Local<'_>>,
+            user,
+            &schema.name,
+            &all_params,
+            &connected,
+        )
     };
-    // SAFETY: `user` is `target`, and `check` with everything it points to
-    // lives until this returns.
-    let code = unsafe { operator::check_trampoline::<Local<'_>>(user, &check) };
-    if code != status::OK {
-        return Err(OpError::new(
-            ErrorKind::from_status(code),
-            refusal.unwrap_or_else(|| "the operator refused its parameters".to_string()),
-        ));
+    if let Err(refusal) = checked {
+        let kind = if refusal.panicked {
+            ErrorKind::Panic
+        } else {
+            ErrorKind::InvalidParam
+        };
+        return Err(OpError::new(kind, refusal.message));
     }
 
-    let mut ctx = Ctx::default();
-    let call = RawCall {
-        struct_size: abi::CALL_SIZE,
-        n_inputs: raw_inputs.len() as u32,
-        n_params: raw_params.len() as u32,
-        reserved0: 0,
-        inputs: raw_inputs.as_ptr(),
-        params: raw_params.as_ptr(),
-        max_pixels: 1 << 30,
-        host: &HOST,
-        ctx: &mut ctx as *mut Ctx as *mut c_void,
-        reserved: [0; 4],
+    let harness = Harness::default();
+    // SAFETY: as above; the input images are the caller's, borrowed (so
+    // unwritten) until this returns.
+    let code = unsafe {
+        host::call(
+            operator::run_trampoline::<Local<'_>>,
+            user,
+            &call_inputs,
+            &all_params,
+            1 << 30,
+            &harness,
+        )
     };
-    // SAFETY: as above, for `call`.
-    let code = unsafe { operator::run_trampoline::<Local<'_>>(user, &call) };
+    let recorded = harness.recorded.into_inner().unwrap_or_else(|e| e.into_inner());
     if code != status::OK {
         return Err(OpError::new(
             ErrorKind::from_status(code),
-            ctx.error
-                .take()
+            recorded
+                .error
                 .unwrap_or_else(|| "the operator failed without a message".to_string()),
         ));
     }
     let mut out = TestOutputs {
-        files: std::mem::take(&mut ctx.files),
+        files: recorded.files,
         ..Default::default()
     };
-    for (index, value) in std::mem::take(&mut ctx.outputs) {
+    for (index, value) in recorded.outputs {
         let name = schema.outputs[index as usize].name.clone();
         let value = match value {
             Ok(v) => v,
