@@ -150,8 +150,36 @@ fn apply_reports_a_bad_param_with_a_caret() {
         .arg(dir.join("o.png")));
     assert_eq!(code, 2);
     assert!(err.contains("must be odd"), "{err}");
-    assert!(err.contains("se = \"square:4\""), "{err}");
+    // Issue 15: the caret is under the argument as typed, not under a
+    // pipeline the command generated.
+    assert!(
+        err.contains("╭─[--param:1:4]") && err.contains("se=square:4"),
+        "{err}"
+    );
+    assert!(!err.contains("op = ") && !err.contains("[nodes."), "{err}");
     assert!(!dir.join("o.png").exists());
+}
+
+/// Issue 15 (and 16): a wrong port name given to `--in` is a port error
+/// pointing at the argument, not a missing file `mask=m.npy`.
+#[test]
+fn apply_names_a_wrong_input_port_in_the_argument() {
+    let dir = temp_dir("apply-bad-port");
+    let input = dir.join("m.pgm");
+    std::fs::write(&input, b"P5\n1 1\n255\n\x07").unwrap();
+    let (code, _, err) = run(mmpipe()
+        .args(["apply", "distance_transform", "--in"])
+        .arg(format!("mask={}", input.display())));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("operator `distance_transform` has no input port `mask`"),
+        "{err}"
+    );
+    assert!(
+        err.contains("╭─[--in:1:1]") && err.contains("input ports: image"),
+        "{err}"
+    );
+    assert!(!err.contains("does not exist"), "{err}");
 }
 
 #[test]
@@ -291,7 +319,10 @@ fn issue_15_explain_describes_every_diagnostic_code() {
     for code in mmpipe_host::Code::ALL {
         let (status, out, err) = run(mmpipe().args(["explain", code.as_str()]));
         assert_eq!(status, 0, "{err}");
-        assert!(out.starts_with(code.as_str()) && out.contains("What to do:"), "{out}");
+        assert!(
+            out.starts_with(code.as_str()) && out.contains("What to do:"),
+            "{out}"
+        );
     }
     let (status, out, _) = run(mmpipe().args(["explain", "out_of_range"]));
     assert_eq!(status, 0);

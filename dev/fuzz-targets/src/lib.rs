@@ -128,10 +128,9 @@ pub fn readers(registry: &Registry, data: &[u8]) {
         // `scenario` reads its file while validating, and refuses an index
         // past its problems.
         let index_refused = op == "scenario"
-            && checked
-                .problems
-                .iter()
-                .all(|p| p.code == mmpipe_host::Code::InvalidParam && p.message.starts_with("parameter `index`"));
+            && checked.problems.iter().all(|p| {
+                p.code == mmpipe_host::Code::InvalidParam && p.message.starts_with("parameter `index`")
+            });
         let rendered = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);
         assert!(index_refused, "the reader pipeline was refused:\n{rendered}");
         return;

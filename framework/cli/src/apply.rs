@@ -1,16 +1,20 @@
 //! `mmpipe apply OP --in PORT=FILE --param NAME=VALUE --out FILE`: one
 //! operator on files, like `gegl -- op` or ImageMagick's `convert`.
 //!
-//! The command writes the pipeline it means (`load` nodes for the inputs,
-//! the operator, `save` nodes for the outputs) as TOML text and runs it
-//! through exactly the validation and execution a pipeline file gets, so a
-//! bad `--param` is reported with a caret under the offending value.
+//! The command builds the pipeline it means (`load` nodes for the inputs,
+//! the operator, `save` nodes for the outputs) with the host's
+//! [`PipelineBuilder`] and runs it through exactly the validation and
+//! execution a pipeline file gets; every value keeps its place in the
+//! command line, so a bad `--param` is reported with a caret under the
+//! argument that holds it.
 
 use crate::inspect::is_image;
 use crate::report;
 use clap::Args;
+use mmpipe_host::builder::PipelineBuilder;
+use mmpipe_host::document::{SKey, SKind, SValue};
 use mmpipe_host::schema_json::value_to_json;
-use mmpipe_host::{load_text, Data, LoadOptions, Registry, Runtime};
+use mmpipe_host::{Data, LoadOptions, Registry, Runtime};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -39,17 +43,6 @@ pub struct ApplyArgs {
     warmup: u32,
 }
 
-fn toml_string(s: &str) -> String {
-    toml::Value::String(s.to_string()).to_string()
-}
-
-fn toml_value(text: &str) -> String {
-    match toml::de::DeValue::parse(text) {
-        Ok(_) => text.to_string(),
-        Err(_) => toml_string(text),
-    }
-}
-
 fn absolute(path: &str) -> PathBuf {
     let p = Path::new(path);
     if p.is_absolute() {
@@ -58,6 +51,15 @@ fn absolute(path: &str) -> PathBuf {
         std::env::current_dir()
             .map(|d| d.join(p))
             .unwrap_or_else(|_| p.to_path_buf())
+    }
+}
+
+/// A path value at `span`, made absolute (command-line paths are relative
+/// to the current folder).
+fn path_value(file: &str, span: mmpipe_host::diagnostic::Span) -> SValue {
+    SValue {
+        kind: SKind::Str(absolute(file).to_string_lossy().into_owned()),
+        span,
     }
 }
 
@@ -72,55 +74,55 @@ pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -
     };
     let schema = &handle.schema;
     let node = args.op.as_str();
-    let mut text = format!("[pipeline]\nname = {}\n", toml_string(&format!("apply {node}")));
-    let mut op_inputs = Vec::new();
+    // The pipeline is built from the command line itself, so that every
+    // problem points at the argument it comes from.
+    let mut p = PipelineBuilder::new(format!("apply {node}"));
+    let op_text = p.text("mmpipe apply", node);
+    p.node_at(node, node, op_text.span(0..node.len()));
     for spec in &args.inputs {
-        let (port, file) = match spec.split_once('=') {
-            Some((p, f)) if schema.input_index(p).is_some() => (p.to_string(), f.to_string()),
-            _ if schema.inputs.len() == 1 => (schema.inputs[0].name.clone(), spec.clone()),
-            Some((p, _)) => {
+        let text = p.text("--in", spec);
+        // PORT=FILE; a bare FILE is the operator's only input.
+        let (port, port_span, file, file_span) = match spec.split_once('=') {
+            Some((port, file)) => (
+                port.to_string(),
+                text.span(0..port.len()),
+                file,
+                text.span(port.len() + 1..spec.len()),
+            ),
+            None if schema.inputs.len() == 1 => {
+                let all = text.span(0..spec.len());
+                (schema.inputs[0].name.clone(), all, spec.as_str(), all)
+            }
+            None => {
                 let names: Vec<&str> = schema.inputs.iter().map(|p| p.name.as_str()).collect();
                 return report::usage_error(&format!(
-                    "`{node}` has no input port `{p}`; its inputs are: {}",
+                    "--in {spec}: write PORT=FILE (`{node}` takes several inputs: {})",
                     names.join(", ")
                 ));
             }
-            None => {
-                return report::usage_error(&format!(
-                    "--in {spec}: write PORT=FILE (`{node}` has several inputs)"
-                ))
-            }
         };
-        let port_spec = &schema.inputs[schema.input_index(&port).expect("checked above")];
-        if !is_image(port_spec) {
-            return report::usage_error(&format!(
-                "input `{port}` of `{node}` takes {}, which cannot be read from a file",
-                port_spec.kind.describe()
-            ));
+        if let Some(port_spec) = schema.input_index(&port).map(|i| &schema.inputs[i]) {
+            if !is_image(port_spec) {
+                return report::usage_error(&format!(
+                    "input `{port}` of `{node}` takes {}, which cannot be read from a file",
+                    port_spec.kind.describe()
+                ));
+            }
         }
         let load = format!("input_{port}");
-        text.push_str(&format!(
-            "\n[nodes.{load}]\nop = \"load\"\npath = {}\n",
-            toml_string(&absolute(&file).to_string_lossy())
-        ));
-        op_inputs.push(format!("{port} = \"{load}\""));
-    }
-    text.push_str(&format!("\n[nodes.{node}]\nop = {}\n", toml_string(&args.op)));
-    if !op_inputs.is_empty() {
-        text.push_str(&format!("inputs = {{ {} }}\n", op_inputs.join(", ")));
+        p.node_at(&load, "load", port_span);
+        let key = SKey {
+            name: "path".into(),
+            span: file_span,
+        };
+        p.param_at(&load, key, path_value(file, file_span));
+        p.connect_at(node, &port, port_span, &load, file_span);
     }
     for spec in &args.params {
-        let Some((name, value)) = spec.split_once('=') else {
+        let text = p.text("--param", spec);
+        if p.param_text(node, text).is_err() {
             return report::usage_error(&format!("--param {spec}: write NAME=VALUE"));
-        };
-        if name.is_empty()
-            || !name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-        {
-            return report::usage_error(&format!("--param {spec}: `{name}` is not a parameter name"));
         }
-        text.push_str(&format!("{name} = {}\n", toml_value(value)));
     }
     let image_outputs: Vec<&str> = schema
         .outputs
@@ -130,9 +132,16 @@ pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -
         .collect();
     let mut saved = Vec::new();
     for spec in &args.outs {
-        let (port, file) = match spec.split_once('=') {
-            Some((p, f)) if image_outputs.contains(&p) => (p.to_string(), f.to_string()),
-            _ if image_outputs.len() == 1 => (image_outputs[0].to_string(), spec.clone()),
+        let text = p.text("--out", spec);
+        let (port, file, file_span) = match spec.split_once('=') {
+            Some((port, file)) if image_outputs.contains(&port) => {
+                (port.to_string(), file, text.span(port.len() + 1..spec.len()))
+            }
+            _ if image_outputs.len() == 1 => (
+                image_outputs[0].to_string(),
+                spec.as_str(),
+                text.span(0..spec.len()),
+            ),
             _ if image_outputs.is_empty() => {
                 return report::usage_error(&format!("`{node}` has no image output to write with --out"))
             }
@@ -144,19 +153,17 @@ pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -
             }
         };
         let save = format!("output_{port}");
-        text.push_str(&format!(
-            "\n[nodes.{save}]\nop = \"save\"\ninputs = {{ image = \"{node}.{port}\" }}\npath = {}\n",
-            toml_string(&absolute(&file).to_string_lossy())
-        ));
+        let whole = text.span(0..spec.len());
+        p.node_at(&save, "save", whole);
+        p.connect_at(&save, "image", whole, &format!("{node}.{port}"), whole);
+        let key = SKey {
+            name: "path".into(),
+            span: file_span,
+        };
+        p.param_at(&save, key, path_value(file, file_span));
         saved.push(port);
     }
-    let checked = load_text(
-        &format!("mmpipe apply {node}"),
-        &text,
-        &std::env::current_dir().unwrap_or_default(),
-        &LoadOptions::default(),
-        registry,
-    );
+    let checked = p.check(registry, &LoadOptions::default());
     eprint!(
         "{}",
         mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)

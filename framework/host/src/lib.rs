@@ -16,6 +16,7 @@
 #![deny(missing_docs)]
 
 pub mod atomic;
+pub mod builder;
 mod call;
 pub mod catalogue;
 pub mod codes;

@@ -117,13 +117,27 @@ pub fn load_text(
 }
 
 fn check_source(
-    mut sources: Sources,
+    sources: Sources,
     id: SourceId,
     base_dir: &Path,
     options: &LoadOptions,
     registry: &Registry,
 ) -> Checked {
-    let (mut doc, mut problems) = document::parse(&sources, id);
+    let (doc, problems) = document::parse(&sources, id);
+    check_document(sources, doc, problems, base_dir, options, registry)
+}
+
+/// Checks a document (parsed from a file, or built in code by
+/// [`crate::builder::PipelineBuilder`]) whose spans point into `sources`;
+/// `problems` are those found while reading it.
+pub fn check_document(
+    mut sources: Sources,
+    mut doc: Document,
+    mut problems: Vec<Problem>,
+    base_dir: &Path,
+    options: &LoadOptions,
+    registry: &Registry,
+) -> Checked {
     apply_sets(&mut doc, &options.sets, &mut sources, &mut problems);
     apply_inputs(&mut doc, &options.inputs, &mut sources, &mut problems);
     if problems.iter().any(|p| p.code == Code::TomlSyntax) {
