@@ -24,10 +24,10 @@
 //! to `f32`; both passes accumulate in `f32` in a fixed order per pixel, so
 //! results never depend on the thread count. This keeps `f32` output within
 //! about 1e-5 of scipy.ndimage on 8-bit data, far inside SPEC.md's 5e-4, and
-//! integer outputs are the rounded `f32` result. (A 16-bit fixed-point path
-//! for 8-bit images was considered and left out: quantized weights and
-//! truncated products would add up to a few tenths of a grey level of error
-//! to buy conversion work that the row-by-row form already keeps small.)
+//! integer outputs are the rounded `f32` result. (There is no 16-bit
+//! fixed-point path for 8-bit images: quantized weights and truncated
+//! products would add up to a few tenths of a grey level of error, to buy
+//! conversion work that the row-by-row form already keeps small.)
 
 use crate::isa::{madd, multiversion, Isa};
 use mmpipe_plugin_api::parallel::{for_each_band, Parallel};
@@ -44,8 +44,8 @@ pub trait Sample: Pixel {
     /// Whether the vertical pass works on tiles of rows (each source row
     /// loaded once for [`TILE`] output rows, all `2r + 1` taps multiplied)
     /// or row by row (symmetric taps added first, `r + 1` multiplications).
-    /// Measured: tiles win for `f32`, whose rows are 4 bytes a pixel and
-    /// need no conversion; 8- and 16-bit rows are cheap to reload from cache
+    /// Tiles win for `f32`, whose rows are 4 bytes a pixel and need no
+    /// conversion; 8- and 16-bit rows are cheap to reload from cache
     /// and the tile's extra multiplications cost more than it saves, so row
     /// by row wins there.
     const TILED: bool;
@@ -69,8 +69,8 @@ fn round_saturating(v: f32, max: f32) -> i32 {
     // NaN rule (the second operand) maps NaN to 0.
     let c = if v > 0.0 { v } else { 0.0 };
     let c = if c < max { c } else { max };
-    // `as i32` would saturate, which LLVM does one lane at a time; this is
-    // a measured kernel (the conversion of every output pixel).
+    // `as i32` would saturate, which LLVM does one lane at a time, and this
+    // conversion runs for every output pixel.
     #[allow(unsafe_code)]
     // SAFETY: `c + 0.49999997` lies in `[0, max + 1)` with `max` at most
     // 65535 (both callers), so it is finite and its truncation fits in an

@@ -51,18 +51,16 @@
 //!     pass a 4-tap combine of the previous level, then one 2- to 4-tap
 //!     combine of overlapping windows), `⌈log4 k⌉` whole-row vectorized
 //!     passes over L1-resident buffers: 2 passes for k = 15, 3 for k = 31.
-//!     A scalar van Herk row pass (3 combines per pixel, but a serial
-//!     dependency chain along the row) measured about 10× slower than these
-//!     vectorized passes on 4096-pixel rows for k = 15, 31 and 63.
+//!     A scalar van Herk row pass needs only 3 combines per pixel, but they
+//!     form a serial dependency chain along the row; these passes are
+//!     vectorized across it.
 //!   - Horizontal, `u8`, widths 5 to 63 with AVX2: windows of 2, 4, 8 …
 //!     pixels built by doubling in registers from one load per 16 bytes,
 //!     the shifted copies coming from `vpalignr` (`kernels/byte_windows.rs`);
 //!     the slice passes load each byte 4 times per pass, half the loads
 //!     straddling a cache line, and are bound by loads. While a row is
 //!     written, the lines of the next output row are prefetched, so its
-//!     stores do not wait on memory. 4096² erode at 1 thread, square:31
-//!     4.07 → 2.83 ms, square:15 3.23 → 2.73 ms (medians of 11 interleaved
-//!     runs of both builds).
+//!     stores do not wait on memory.
 //! * Every other SE (crosses, disks, matrices) is a list of horizontal runs
 //!   per SE row. Each source row gets a doubling table (the extremum of every
 //!   window of 1, 2, 4, ... pixels, built once per source row and cached in
@@ -81,9 +79,9 @@
 //! loops and compiled twice, for the baseline target (SSE2 on x86-64) and
 //! with AVX2 enabled; the band code picks one at run time
 //! (`is_x86_feature_detected!`). Each loop is a function of its own, so the
-//! compiler sees its slices do not alias and vectorizes it cleanly (when the
-//! loops were instead inlined into one large AVX2 band function, it
-//! reloaded pointers from the stack inside them). The only `unsafe` code:
+//! compiler sees its slices do not alias and vectorizes it cleanly (inlined
+//! into one large AVX2 band function, the loops would reload pointers from
+//! the stack inside them). The only `unsafe` code:
 //! calling the AVX2 builds (allowed only through a value that CPU detection
 //! returns), the streaming store loop, `sfence`, and the loads and stores
 //! of the byte-row register kernels.
@@ -100,317 +98,47 @@
 //! `-0.0` and `+0.0` compare equal; which of them a window of both yields is
 //! unspecified, but fixed for a given image and SE (never dependent on
 //! threads).
+//!
+//! # Layout
+//!
+//! The pieces that never run per output row have modules of their own:
+//! `pixel.rs` (the pixel formats and the extremum: [`MorphPixel`],
+//! [`Extremum`], [`Min`], [`Max`], [`NoNan`]), `isa.rs` (the instruction-set
+//! choice), `plan.rs` (the SE as the kernels see it), `tuning.rs` (how a
+//! call is run, and the band heights), and `simd.rs` / `byte_windows.rs`
+//! (the whole-row loops and the AVX2 byte kernels, all of the `unsafe`
+//! code). `tests.rs` checks every path against a brute-force reference.
+//!
+//! This file keeps the per-row pipeline, in sections: the output row sink
+//! and the band state pool, the vertical and horizontal passes of
+//! rectangles, the doubling tables of other SEs, the per-band row producer,
+//! the NaN watch, and, after the public erosion, dilation and top-hats, the
+//! fused gradient/Laplacian. They stay in one module on purpose: each
+//! module is compiled as a codegen unit of its own and the compiler inlines
+//! only within one, so spreading these over modules would turn the calls
+//! made for every output row into out-of-line calls (and calls into
+//! functions the caller knows less about), which costs time on the
+//! cheapest kernels.
 
 use mmpipe_plugin_api::parallel::{for_each_band, for_each_band2, Parallel};
-use mmpipe_plugin_api::{AnyImage, Image, ImageMut, ImageView, OpError, Pixel, SeShape, StructuringElement};
+use mmpipe_plugin_api::{AnyImage, Image, ImageMut, ImageView, OpError, Pixel, StructuringElement};
 use std::marker::PhantomData;
 use std::sync::Mutex;
 
 #[cfg(target_arch = "x86_64")]
 mod byte_windows;
+mod isa;
+mod pixel;
+mod plan;
 mod simd;
+mod tuning;
 
-#[cfg(target_arch = "x86_64")]
-use simd::Avx2;
+pub use pixel::{Extremum, Max, Min, MorphPixel, NoNan};
+
+use isa::{on_isa, Isa};
+use plan::{Plan, SeRow};
 use simd::{stream_fence, stream_row, Base, RowOps, BYTE_WINDOW_SLACK};
-
-/// A pixel type the kernels work on: a totally ordered lattice with a
-/// bottom and a top element.
-pub trait MorphPixel: Pixel {
-    /// The smallest value (the identity of max, "−∞").
-    const BOTTOM: Self;
-    /// The largest value (the identity of min, "+∞").
-    const TOP: Self;
-    /// The smaller of two values.
-    fn min_px(self, other: Self) -> Self;
-    /// The larger of two values.
-    fn max_px(self, other: Self) -> Self;
-    /// `self − lower`, for `lower ≤ self` (top-hats: never negative by
-    /// construction; integer formats saturate at 0 all the same).
-    fn diff(self, lower: Self) -> Self;
-    /// The value as `f32` (exact for `u8` and `u16`).
-    fn to_f32(self) -> f32;
-    /// Whether the type has NaN values.
-    const HAS_NAN: bool;
-    /// Whether the value is NaN.
-    fn is_nan(self) -> bool;
-    /// The smaller of two values that are not NaN (for `f32`, a plain
-    /// compare-and-select: one `minps`, where [`MorphPixel::min_px`] needs
-    /// three to skip NaN).
-    fn min_plain(self, other: Self) -> Self;
-    /// The larger of two values that are not NaN.
-    fn max_plain(self, other: Self) -> Self;
-    /// The row as bytes if the pixels are bytes (`u8`), for the kernels
-    /// written for bytes only.
-    fn bytes(_row: &[Self]) -> Option<&[u8]> {
-        None
-    }
-    /// The row as mutable bytes if the pixels are bytes (`u8`).
-    fn bytes_mut(_row: &mut [Self]) -> Option<&mut [u8]> {
-        None
-    }
-}
-
-macro_rules! int_pixel {
-    ($t:ty $(, $extra:item)*) => {
-        impl MorphPixel for $t {
-            const BOTTOM: Self = <$t>::MIN;
-            const TOP: Self = <$t>::MAX;
-            #[inline(always)]
-            fn min_px(self, other: Self) -> Self {
-                self.min(other)
-            }
-            #[inline(always)]
-            fn max_px(self, other: Self) -> Self {
-                self.max(other)
-            }
-            #[inline(always)]
-            fn diff(self, lower: Self) -> Self {
-                self.saturating_sub(lower)
-            }
-            #[inline(always)]
-            fn to_f32(self) -> f32 {
-                f32::from(self)
-            }
-            const HAS_NAN: bool = false;
-            #[inline(always)]
-            fn is_nan(self) -> bool {
-                false
-            }
-            #[inline(always)]
-            fn min_plain(self, other: Self) -> Self {
-                self.min(other)
-            }
-            #[inline(always)]
-            fn max_plain(self, other: Self) -> Self {
-                self.max(other)
-            }
-            $($extra)*
-        }
-    };
-}
-int_pixel!(
-    u8,
-    fn bytes(row: &[u8]) -> Option<&[u8]> {
-        Some(row)
-    },
-    fn bytes_mut(row: &mut [u8]) -> Option<&mut [u8]> {
-        Some(row)
-    }
-);
-int_pixel!(u16);
-
-impl MorphPixel for f32 {
-    const BOTTOM: Self = f32::NEG_INFINITY;
-    const TOP: Self = f32::INFINITY;
-    #[inline(always)]
-    fn min_px(self, other: Self) -> Self {
-        self.min(other)
-    }
-    #[inline(always)]
-    fn max_px(self, other: Self) -> Self {
-        self.max(other)
-    }
-    #[inline(always)]
-    fn diff(self, lower: Self) -> Self {
-        self - lower
-    }
-    #[inline(always)]
-    fn to_f32(self) -> f32 {
-        self
-    }
-    const HAS_NAN: bool = true;
-    #[inline(always)]
-    fn is_nan(self) -> bool {
-        self.is_nan()
-    }
-    #[inline(always)]
-    fn min_plain(self, other: Self) -> Self {
-        if self < other {
-            self
-        } else {
-            other
-        }
-    }
-    #[inline(always)]
-    fn max_plain(self, other: Self) -> Self {
-        if self > other {
-            self
-        } else {
-            other
-        }
-    }
-}
-
-/// The lattice operation of a kernel: min (erosion) or max (dilation).
-pub trait Extremum: Copy + Send + Sync + 'static {
-    /// Whether this is the minimum (the byte kernels pick their
-    /// instruction by it).
-    const IS_MIN: bool;
-    /// The neutral element (values outside the image).
-    fn identity<T: MorphPixel>() -> T;
-    /// Combines two values.
-    fn combine<T: MorphPixel>(a: T, b: T) -> T;
-    /// Combines two values that are not NaN (the same result, cheaper).
-    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T;
-}
-
-/// `O` for inputs known to hold no NaN: the same results through
-/// [`Extremum::combine_plain`] (for `f32`, one vector instruction per
-/// combine instead of three). Integer formats never need the distinction.
-#[derive(Debug, Clone, Copy)]
-pub struct NoNan<O>(PhantomData<O>);
-
-impl<O: Extremum> Extremum for NoNan<O> {
-    const IS_MIN: bool = O::IS_MIN;
-    #[inline(always)]
-    fn identity<T: MorphPixel>() -> T {
-        O::identity()
-    }
-    #[inline(always)]
-    fn combine<T: MorphPixel>(a: T, b: T) -> T {
-        O::combine_plain(a, b)
-    }
-    #[inline(always)]
-    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T {
-        O::combine_plain(a, b)
-    }
-}
-
-/// Minimum: erosion.
-#[derive(Debug, Clone, Copy)]
-pub struct Min;
-
-/// Maximum: dilation.
-#[derive(Debug, Clone, Copy)]
-pub struct Max;
-
-impl Extremum for Min {
-    const IS_MIN: bool = true;
-    #[inline(always)]
-    fn identity<T: MorphPixel>() -> T {
-        T::TOP
-    }
-    #[inline(always)]
-    fn combine<T: MorphPixel>(a: T, b: T) -> T {
-        a.min_px(b)
-    }
-    #[inline(always)]
-    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T {
-        a.min_plain(b)
-    }
-}
-
-impl Extremum for Max {
-    const IS_MIN: bool = false;
-    #[inline(always)]
-    fn identity<T: MorphPixel>() -> T {
-        T::BOTTOM
-    }
-    #[inline(always)]
-    fn combine<T: MorphPixel>(a: T, b: T) -> T {
-        a.max_px(b)
-    }
-    #[inline(always)]
-    fn combine_plain<T: MorphPixel>(a: T, b: T) -> T {
-        a.max_plain(b)
-    }
-}
-
-// ---------------------------------------------------------------------------
-// Instruction sets
-// ---------------------------------------------------------------------------
-
-/// The instruction set the row loops run with.
-#[derive(Debug, Clone, Copy)]
-enum Isa {
-    /// The compilation target's baseline (SSE2 on x86-64).
-    Baseline,
-    /// AVX2 (256-bit integer and float vectors), detected on this CPU.
-    #[cfg(target_arch = "x86_64")]
-    Avx2(Avx2),
-}
-
-impl Isa {
-    /// The best instruction set of this CPU.
-    fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        if let Some(avx2) = Avx2::detect() {
-            return Isa::Avx2(avx2);
-        }
-        Isa::Baseline
-    }
-
-    /// Every instruction set this CPU can run (for tests).
-    #[cfg(test)]
-    fn available() -> Vec<Isa> {
-        let mut all = vec![Isa::Baseline];
-        if !matches!(Isa::detect(), Isa::Baseline) {
-            all.push(Isa::detect());
-        }
-        all
-    }
-}
-
-/// Evaluates `$body` with `$ops` bound to the [`RowOps`] of `$isa` (the body
-/// is compiled once per instruction set).
-macro_rules! on_isa {
-    ($isa:expr, $ops:ident => $body:expr) => {
-        match $isa {
-            Isa::Baseline => {
-                let $ops = Base;
-                $body
-            }
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2(avx2) => {
-                let $ops = avx2;
-                $body
-            }
-        }
-    };
-}
-
-/// Output images at least this large are written with non-temporal
-/// stores ([`stream_row`]): they do not fit in a cache anyway, so skipping
-/// the read-for-ownership of every output line saves a third of the memory
-/// traffic (measured: a 4096² f32 pass about 25% faster). Smaller outputs
-/// (a 4096² gray8 image is 16 MiB) are written normally, so that they stay
-/// in the cache for the next node.
-const STREAM_MIN_BYTES: usize = 32 << 20;
-
-/// How a kernel call is run: instruction set, and (tests only) band height
-/// and whether outputs are streamed.
-#[derive(Debug, Clone, Copy)]
-struct Tuning {
-    isa: Isa,
-    /// Rows per band; `None` picks [`default_band_rows`].
-    band_rows: Option<usize>,
-    /// Non-temporal output stores; `None` picks by size
-    /// ([`STREAM_MIN_BYTES`]).
-    stream: Option<bool>,
-    /// Bands whose source rows hold no NaN use [`NoNan`] combines (tests
-    /// turn this off to run the NaN-skipping combines on every band).
-    plain: bool,
-}
-
-impl Default for Tuning {
-    fn default() -> Self {
-        Tuning {
-            isa: Isa::detect(),
-            band_rows: None,
-            stream: None,
-            plain: true,
-        }
-    }
-}
-
-impl Tuning {
-    /// Whether an output image of `w × h` pixels of `T` is streamed.
-    fn streams<T>(&self, w: usize, h: usize) -> bool {
-        let bytes = w.saturating_mul(h).saturating_mul(std::mem::size_of::<T>());
-        self.stream.unwrap_or(bytes >= STREAM_MIN_BYTES)
-    }
-}
+use tuning::{default_band_rows, Tuning, MAP_BAND_ROWS};
 
 /// Where a band's output rows go: straight into the image, or through an
 /// L1-resident row that is then streamed to the image.
@@ -480,135 +208,18 @@ impl<S> Pool<S> {
     }
 }
 
-/// Rows per band for a pass whose windows span `ky` rows: a multiple of the
-/// van Herk block height `ky`, long enough that re-aligning blocks at each
-/// band start costs little, short enough for a host pool to balance (a
-/// 4096-row image gives 32 to 128 bands).
-fn default_band_rows(ky: usize) -> usize {
-    if ky <= 8 {
-        32
-    } else {
-        4 * ky
-    }
-}
-
-/// Rows per band for per-pixel passes.
-const MAP_BAND_ROWS: usize = 32;
-
-// ---------------------------------------------------------------------------
-// Plans
-// ---------------------------------------------------------------------------
-
-/// Vertical windows up to this half-height combine their rows directly;
-/// taller ones use van Herk (for 5 rows, measured faster than combining 5
-/// rows).
-const DIRECT_MAX_RY: usize = 1;
-
-/// Horizontal windows up to this half-width are direct taps; wider ones use
-/// doubling.
-const DIRECT_MAX_RX: usize = 2;
-
-/// One row of an SE: its vertical offset and its horizontal runs of
-/// consecutive offsets `dx ∈ a..=b`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-struct SeRow {
-    dy: isize,
-    runs: Vec<(isize, isize)>,
-}
-
-/// An SE prepared for the kernels: the offsets `b` of a window over
-/// `p + b`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-enum Plan {
-    /// A full rectangle of half-sizes `rx`, `ry`: separable.
-    Rect { rx: usize, ry: usize },
-    /// Any other shape, as runs.
-    Rows(Vec<SeRow>),
-}
-
-impl Plan {
-    /// The plan for a window over `p + b`, `b ∈ se`.
-    fn new(se: &StructuringElement) -> Plan {
-        if let SeShape::Rect { width, height } = *se.shape() {
-            return Plan::Rect {
-                rx: width / 2,
-                ry: height / 2,
-            };
-        }
-        let mut rows: Vec<SeRow> = Vec::new();
-        // `offsets` is row-major, so runs come out in order.
-        for (dx, dy) in se.offsets() {
-            match rows.last_mut() {
-                Some(row) if row.dy == dy => match row.runs.last_mut() {
-                    Some(run) if run.1 + 1 == dx => run.1 = dx,
-                    _ => row.runs.push((dx, dx)),
-                },
-                _ => rows.push(SeRow {
-                    dy,
-                    runs: vec![(dx, dx)],
-                }),
-            }
-        }
-        Plan::Rows(rows)
-    }
-
-    /// The same windows on a `w × h` image (both ≥ 1), with the work
-    /// bounded: a rectangle wider or taller than the image covers all of it
-    /// from every pixel, so its half-sizes are clamped; runs are clipped to
-    /// the offsets that can reach a pixel of the row (`|dx| < w`), and SE
-    /// rows that can reach no row (`|dy| ≥ h`) are dropped.
-    fn clamped(&self, w: usize, h: usize) -> Plan {
-        match self {
-            Plan::Rect { rx, ry } => Plan::Rect {
-                rx: (*rx).min(w - 1),
-                ry: (*ry).min(h - 1),
-            },
-            Plan::Rows(rows) => {
-                let (w, h) = (w as isize, h as isize);
-                Plan::Rows(
-                    rows.iter()
-                        .filter(|r| r.dy.abs() < h)
-                        .map(|r| SeRow {
-                            dy: r.dy,
-                            runs: r
-                                .runs
-                                .iter()
-                                .map(|&(a, b)| (a.max(-(w - 1)), b.min(w - 1)))
-                                .filter(|&(a, b)| a <= b)
-                                .collect(),
-                        })
-                        .filter(|r| !r.runs.is_empty())
-                        .collect(),
-                )
-            }
-        }
-    }
-
-    /// How many rows above and below an output row its window reads.
-    fn reach(&self) -> (usize, usize) {
-        match self {
-            Plan::Rect { ry, .. } => (*ry, *ry),
-            Plan::Rows(rows) => {
-                let dy = rows.iter().map(|r| r.dy);
-                let up = dy.clone().min().unwrap_or(0).min(0).unsigned_abs();
-                let down = dy.max().unwrap_or(0).max(0) as usize;
-                (up, down)
-            }
-        }
-    }
-
-    /// Height of the vertical window (for band sizing).
-    fn rows_spanned(&self) -> usize {
-        match self {
-            Plan::Rect { ry, .. } => 2 * ry + 1,
-            Plan::Rows(_) => 1,
-        }
-    }
-}
-
 // ---------------------------------------------------------------------------
 // Separable rectangles: vertical and horizontal passes
 // ---------------------------------------------------------------------------
+
+/// Vertical windows up to this half-height combine their rows directly;
+/// taller ones use van Herk (already for 5 rows, its three row combines per
+/// output row beat combining the 5 rows directly).
+const DIRECT_MAX_RY: usize = 1;
+
+/// Horizontal windows up to this half-width are direct taps; wider ones use
+/// the byte kernels or quadrupling.
+const DIRECT_MAX_RX: usize = 2;
 
 /// `out = O over src rows lo..=hi` (all inside the image, at most 3).
 fn fold_rows<S: RowOps, T: MorphPixel, O: Extremum>(
@@ -1055,15 +666,13 @@ impl<'a, T: MorphPixel, O: Extremum> Rows<'a, T, O> {
 /// combines ([`NoNan`]), in a single pass over memory. The band runs its
 /// rows through [`NanWatch::rows`], which checks after each output row the
 /// source rows it read: they are still in cache, so the check costs no
-/// memory traffic. At the
-/// first NaN the band stops, and it is computed again with NaN-skipping
-/// combines (the rows written so far are overwritten; the plain combines
-/// only ever give wrong values on NaN, never fail). Checking the band's
-/// rows before computing it was a pass over memory of its own, and so was
-/// checking each row just before its first use (the check then waited for
-/// memory instead of the kernel): 4096² f32 `dilate`, square:15, 23.3 →
-/// 20.7 ms at 1 thread and 12.6 → 10.9 ms at 2; square:3 12.2 → 9.8 ms
-/// and 7.1 → 6.0 ms, against the check before the band.
+/// memory traffic. At the first NaN the band stops, and it is computed
+/// again with NaN-skipping combines (the rows written so far are
+/// overwritten; the plain combines only ever give wrong values on NaN,
+/// never fail). The check follows the reads rather than preceding them:
+/// checking the band's rows before computing it would be a pass over memory
+/// of its own, and checking each row just before its first use would make
+/// the check, not the kernel, wait for memory.
 ///
 /// An output row `y` reads source rows from `y0 − up` (the band's first
 /// row `y0` minus the plan's reach above) up to `y + down` (its reach

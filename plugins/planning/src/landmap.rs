@@ -35,8 +35,14 @@
 //!   SE's offsets, O(N·|B|), exact for every SE (also asymmetric ones and
 //!   ones without their origin).
 //!
-//! [`literal`] is the literal iterated dilation, kept as the reference the
-//! tests compare every fast path with, pixel for pixel.
+//! [`literal`](fn@literal) is the literal iterated dilation, kept as the
+//! reference the tests compare every fast path with, pixel for pixel.
+//!
+//! Each algorithm is a module of its own (`landmap/separable.rs`,
+//! `landmap/raster.rs`, `landmap/bfs.rs`, and the reference
+//! `landmap/literal.rs`), so that each can be read against its exactness
+//! argument above; this file keeps what they share (the options, the grey
+//! levels, the seeds), the choice of kernel by SE shape, and the operator.
 //!
 //! Conventions. Dilation follows the morphology plugin:
 //! `δ_B(X)(p) = max_b X(p − b)`, so an obstacle at `q` covers `q + b`.
@@ -51,6 +57,16 @@ use mmpipe_plugin_api::{
     param_enum, params, AnyImage, Image, ImageView, OpError, OpSchema, Operator, PixelFormat, PortSpec,
     RunContext, SeShape, StructuringElement,
 };
+
+mod bfs;
+mod literal;
+mod raster;
+mod separable;
+
+use bfs::bfs;
+pub use literal::literal;
+use raster::two_pass;
+use separable::separable;
 
 param_enum! {
     /// What lies outside the image.
@@ -147,7 +163,7 @@ impl Paint {
 }
 
 /// The land map of a binary map (0 = obstacle, non-zero = free), by the
-/// fast exact kernels. Equals [`literal`] pixel for pixel.
+/// fast exact kernels. Equals [`literal`](fn@literal) pixel for pixel.
 pub fn landmap(
     map: &ImageView<'_, u8>,
     se: &StructuringElement,
@@ -207,241 +223,6 @@ fn compute(
     }
 }
 
-/// Separable kernel for rectangles and crosses: a row pass giving
-/// `⌈a/hreach⌉` (a = distance to the nearest obstacle in the row), then
-/// forward and backward passes over rows, reaching `vreach` rows back with a
-/// horizontal window of radius `window` (rx for rectangles, 0 for crosses).
-/// Levels below `cap` are exact.
-#[allow(clippy::too_many_arguments)]
-fn separable(
-    map: &ImageView<'_, u8>,
-    hreach: usize,
-    vreach: usize,
-    window: usize,
-    wall: bool,
-    cap: u32,
-    paint: Option<Paint>,
-    par: &dyn Parallel,
-) -> Result<(Vec<u8>, bool), OpError> {
-    let (w, h) = (map.width(), map.height());
-    let mut d = vec![0u8; w * h];
-    // Without vertical passes the row pass is the last one: map there.
-    let row_paint = if vreach == 0 { paint } else { None };
-    let rows = band_rows(w);
-    for_each_chunk(par, &mut d, w * rows, |band_index, band| {
-        let y0 = band_index * rows;
-        let mut scratch = RowScratch::default();
-        for (i, row) in band.chunks_mut(w).enumerate() {
-            row_pass(map.row(y0 + i), row, hreach, wall, cap, &mut scratch);
-            if let Some(paint) = row_paint {
-                paint.row(row);
-            }
-        }
-    })?;
-    if vreach > 0 {
-        vertical_passes(&mut d, w, h, vreach, window, wall, paint);
-    }
-    Ok((d, paint.is_some()))
-}
-
-/// Reusable buffers of the row pass.
-#[derive(Debug, Default)]
-struct RowScratch {
-    a8: Vec<u8>,
-    a32: Vec<u32>,
-    b32: Vec<u32>,
-}
-
-/// One round of the doubling distance scan:
-/// `dst[x] = min(src[x], src[x − k] + k, src[x + k] + k)` (saturating),
-/// one pass over the row.
-macro_rules! doubling_round {
-    ($src:expr, $dst:expr, $k:expr, $kk:expr) => {{
-        let (src, dst, k) = ($src, $dst, $k);
-        let w = src.len();
-        let kk = $kk;
-        if 2 * k < w {
-            // Equal-length slices, so the loop has no bounds checks and
-            // vectorizes.
-            let n = w - 2 * k;
-            let (l, c, r) = (&src[..n], &src[k..k + n], &src[2 * k..2 * k + n]);
-            let o = &mut dst[k..k + n];
-            for i in 0..n {
-                o[i] = c[i].min(l[i].saturating_add(kk)).min(r[i].saturating_add(kk));
-            }
-        }
-        // The ends, where only one neighbour at distance k exists.
-        for x in (0..k.min(w)).chain((w - k).max(k)..w) {
-            let mut v = src[x];
-            if x >= k {
-                v = v.min(src[x - k].saturating_add(kk));
-            }
-            if x + k < w {
-                v = v.min(src[x + k].saturating_add(kk));
-            }
-            dst[x] = v;
-        }
-    }};
-}
-
-/// One row: `out[x] = min(255, ⌈a(x)/reach⌉)` with `a(x)` the distance to
-/// the nearest obstacle of the row (including the virtual ones at x = −1 and
-/// x = W when the border is a wall), exact wherever the result is below
-/// `cap` and ≥ `cap` elsewhere.
-///
-/// The distance comes from doubling rounds (jumps of 1, 2, 4, ... pixels
-/// in both directions, each a vectorizable min over the row) rather than a
-/// serial scan: after the round of jump k every distance below 2k is exact,
-/// and only distances below `cap·reach` matter, so a handful of rounds
-/// suffices (5 for the default step 8).
-fn row_pass(m: &[u8], out: &mut [u8], reach: usize, wall: bool, cap: u32, s: &mut RowScratch) {
-    let w = m.len();
-    let wall_distance = |x: usize| (x + 1).min(w - x);
-    if reach == 0 {
-        for (o, &v) in out.iter_mut().zip(m) {
-            *o = if v == 0 { 0 } else { 255 };
-        }
-        return;
-    }
-    if reach == 1 {
-        for (o, &v) in out.iter_mut().zip(m) {
-            *o = if v == 0 { 0 } else { 255 };
-        }
-        if wall {
-            for (x, o) in out.iter_mut().enumerate() {
-                *o = (*o).min(wall_distance(x).min(255) as u8);
-            }
-        }
-        s.a8.resize(w, 0);
-        let mut k = 1;
-        let mut in_out = true;
-        while k < cap as usize && k < w {
-            if in_out {
-                doubling_round!(&out[..], &mut s.a8[..], k, k as u8);
-            } else {
-                doubling_round!(&s.a8[..], &mut out[..], k, k as u8);
-            }
-            in_out = !in_out;
-            k *= 2;
-        }
-        if !in_out {
-            out.copy_from_slice(&s.a8);
-        }
-        return;
-    }
-    // Distances up to (cap − 1)·reach must be exact; u32 holds them all.
-    let needed = (cap as usize - 1) * reach + 1;
-    s.a32.clear();
-    s.a32
-        .extend(m.iter().map(|&v| if v == 0 { 0u32 } else { u32::MAX }));
-    if wall {
-        for (x, a) in s.a32.iter_mut().enumerate() {
-            *a = (*a).min(wall_distance(x) as u32);
-        }
-    }
-    s.b32.resize(w, 0);
-    let mut k = 1;
-    while k < needed && k < w {
-        doubling_round!(&s.a32[..], &mut s.b32[..], k, k as u32);
-        std::mem::swap(&mut s.a32, &mut s.b32);
-        k *= 2;
-    }
-    let reach = reach as u32;
-    for (o, &a) in out.iter_mut().zip(&s.a32) {
-        *o = a.div_ceil(reach).min(255) as u8;
-    }
-}
-
-/// `dst[x] = min(src[x − r ..= x + r])`, clipped to the row.
-fn window_min(src: &[u8], dst: &mut [u8], r: usize, pad: &mut Vec<u8>) {
-    let w = src.len();
-    match r {
-        0 => dst.copy_from_slice(src),
-        _ if w == 1 => dst[0] = src[0],
-        1 => {
-            dst[0] = src[0].min(src[1]);
-            dst[w - 1] = src[w - 2].min(src[w - 1]);
-            for (((o, &a), &b), &c) in dst[1..w - 1]
-                .iter_mut()
-                .zip(&src[..w - 2])
-                .zip(&src[1..w - 1])
-                .zip(&src[2..])
-            {
-                *o = a.min(b).min(c);
-            }
-        }
-        _ => {
-            // Doubling: after the loop pad[i] = min(pad[i .. i + p]).
-            let len = w + 2 * r;
-            pad.clear();
-            pad.resize(len, u8::MAX);
-            pad[r..r + w].copy_from_slice(src);
-            let span = 2 * r + 1;
-            let mut p = 1;
-            while 2 * p <= span {
-                for i in 0..len - p {
-                    pad[i] = pad[i].min(pad[i + p]);
-                }
-                p *= 2;
-            }
-            for (x, o) in dst.iter_mut().enumerate() {
-                *o = pad[x].min(pad[x + span - p]);
-            }
-        }
-    }
-}
-
-/// Forward then backward passes over the rows:
-/// `d(y) = min(d(y), 1 + min_{1 ≤ j ≤ vreach} winmin_window(d(y ∓ j)))`,
-/// with virtual rows of obstacles beyond the top and bottom when the border
-/// is a wall; `paint` (if any) maps each row once it is final.
-fn vertical_passes(
-    d: &mut [u8],
-    w: usize,
-    h: usize,
-    vreach: usize,
-    window: usize,
-    wall: bool,
-    paint: Option<Paint>,
-) {
-    let mut ring = vec![0u8; w * vreach];
-    let mut acc = vec![0u8; w];
-    let mut pad = Vec::new();
-    for backward in [false, true] {
-        for i in 0..h {
-            let y = if backward { h - 1 - i } else { i };
-            let row = &mut d[y * w..(y + 1) * w];
-            // Rows already processed in this pass: i − 1, i − 2, ... (in pass order).
-            let have = i.min(vreach);
-            let virtual_wall = wall && i < vreach;
-            if have > 0 || virtual_wall {
-                if vreach == 1 && !virtual_wall {
-                    for (o, &a) in row.iter_mut().zip(&ring[..w]) {
-                        *o = (*o).min(a.saturating_add(1));
-                    }
-                } else {
-                    acc.fill(if virtual_wall { 0 } else { u8::MAX });
-                    for j in 1..=have {
-                        let slot = (i - j) % vreach;
-                        for (a, &r) in acc.iter_mut().zip(&ring[slot * w..(slot + 1) * w]) {
-                            *a = (*a).min(r);
-                        }
-                    }
-                    for (o, &a) in row.iter_mut().zip(&acc) {
-                        *o = (*o).min(a.saturating_add(1));
-                    }
-                }
-            }
-            let slot = i % vreach;
-            window_min(row, &mut ring[slot * w..(slot + 1) * w], window, &mut pad);
-            // The backward pass finalizes each row: map it while it is hot.
-            if let (true, Some(paint)) = (backward, paint) {
-                paint.row(row);
-            }
-        }
-    }
-}
-
 /// Initial levels: 0 on obstacles, 1 on pixels an outside obstacle covers
 /// (wall border), 255 elsewhere.
 fn seeds(map: &ImageView<'_, u8>, se: &StructuringElement, wall: bool) -> Vec<u8> {
@@ -471,181 +252,6 @@ fn seeds(map: &ImageView<'_, u8>, se: &StructuringElement, wall: bool) -> Vec<u8
         }
     }
     d
-}
-
-/// Two raster passes with the SE's offsets (exact for disks, see the
-/// module docs): forward with the offsets b whose source `p − b` precedes
-/// `p` in raster order, backward with the others.
-fn two_pass(map: &ImageView<'_, u8>, se: &StructuringElement, wall: bool) -> Vec<u8> {
-    let (w, h) = (map.width(), map.height());
-    let mut d = seeds(map, se, wall);
-    let offs: Vec<(isize, isize)> = se.offsets().into_iter().filter(|&o| o != (0, 0)).collect();
-    let forward: Vec<(isize, isize)> = offs
-        .iter()
-        .copied()
-        .filter(|&(dx, dy)| dy > 0 || (dy == 0 && dx > 0))
-        .collect();
-    let backward: Vec<(isize, isize)> = offs
-        .iter()
-        .copied()
-        .filter(|&(dx, dy)| dy < 0 || (dy == 0 && dx < 0))
-        .collect();
-    // Forward pass: sources p − b above (rows y − dy) or to the left.
-    for y in 0..h {
-        let (before, rest) = d.split_at_mut(y * w);
-        let row = &mut rest[..w];
-        for &(dx, dy) in forward.iter().filter(|o| o.1 > 0) {
-            let dy = dy as usize;
-            if dy > y {
-                continue;
-            }
-            let src = &before[(y - dy) * w..(y - dy + 1) * w];
-            shifted_min(row, src, dx);
-        }
-        for x in 0..w {
-            let mut v = row[x];
-            for &(dx, _) in forward.iter().filter(|o| o.1 == 0) {
-                let dx = dx as usize;
-                if dx <= x {
-                    v = v.min(row[x - dx].saturating_add(1));
-                }
-            }
-            row[x] = v;
-        }
-    }
-    // Backward pass: sources p + b below or to the right (b in the forward set).
-    for y in (0..h).rev() {
-        let (head, after) = d.split_at_mut((y + 1) * w);
-        let row = &mut head[y * w..];
-        for &(dx, dy) in backward.iter().filter(|o| o.1 < 0) {
-            let dy = (-dy) as usize;
-            if y + dy >= h {
-                continue;
-            }
-            let src = &after[(dy - 1) * w..dy * w];
-            shifted_min(row, src, dx);
-        }
-        for x in (0..w).rev() {
-            let mut v = row[x];
-            for &(dx, _) in backward.iter().filter(|o| o.1 == 0) {
-                let dx = (-dx) as usize;
-                if x + dx < w {
-                    v = v.min(row[x + dx].saturating_add(1));
-                }
-            }
-            row[x] = v;
-        }
-    }
-    d
-}
-
-/// `row[x] = min(row[x], src[x − dx] + 1)` wherever `x − dx` is in the row.
-fn shifted_min(row: &mut [u8], src: &[u8], dx: isize) {
-    let w = row.len() as isize;
-    if dx.abs() >= w {
-        return;
-    }
-    let (dst, src) = if dx >= 0 {
-        let dx = dx as usize;
-        (&mut row[dx..], &src[..src.len() - dx])
-    } else {
-        let dx = (-dx) as usize;
-        let n = row.len();
-        (&mut row[..n - dx], &src[dx..])
-    };
-    for (o, &s) in dst.iter_mut().zip(src) {
-        *o = (*o).min(s.saturating_add(1));
-    }
-}
-
-/// Breadth-first search from the obstacles with the SE's offsets (an
-/// obstacle at q covers q + b), level by level, up to `stop`.
-fn bfs(map: &ImageView<'_, u8>, se: &StructuringElement, wall: bool, stop: u32) -> Vec<u8> {
-    let (w, h) = (map.width(), map.height());
-    let mut d = seeds(map, se, wall);
-    let offs: Vec<(isize, isize)> = se.offsets().into_iter().filter(|&o| o != (0, 0)).collect();
-    let mut current: Vec<u32> = Vec::new();
-    let mut next: Vec<u32> = Vec::new();
-    for (i, &v) in d.iter().enumerate() {
-        match v {
-            0 => current.push(i as u32),
-            1 => next.push(i as u32),
-            _ => {}
-        }
-    }
-    let mut level: u32 = 0;
-    while level + 1 < stop.min(255) && !(current.is_empty() && next.is_empty()) {
-        let new_level = (level + 1) as u8;
-        for &q in &current {
-            let (qx, qy) = ((q as usize % w) as isize, (q as usize / w) as isize);
-            for &(dx, dy) in &offs {
-                let (px, py) = (qx + dx, qy + dy);
-                if px < 0 || py < 0 || px >= w as isize || py >= h as isize {
-                    continue;
-                }
-                let p = py as usize * w + px as usize;
-                if d[p] == u8::MAX {
-                    d[p] = new_level;
-                    next.push(p as u32);
-                }
-            }
-        }
-        std::mem::swap(&mut current, &mut next);
-        next.clear();
-        level += 1;
-    }
-    d
-}
-
-/// The literal land-map algorithm of Table 1: dilate the covered set by B
-/// (cumulatively, see the module docs) until nothing changes or the
-/// iteration limit is hit, painting each newly covered pixel
-/// `min(255, k·step)`. It stops early once `k·step ≥ 255`, when every later
-/// pixel would be white anyway. O(N·|B|·K): the reference for tests.
-pub fn literal(map: &ImageView<'_, u8>, se: &StructuringElement, opts: &Options) -> Image<u8> {
-    let (w, h) = (map.width(), map.height());
-    let mut covered: Vec<bool> = map.rows().flat_map(|r| r.iter().map(|&v| v == 0)).collect();
-    let mut out: Vec<u8> = covered.iter().map(|&c| if c { 0 } else { 255 }).collect();
-    let offs = se.offsets();
-    let wall = opts.edge == Edge::Obstacle;
-    let mut k: u32 = 0;
-    loop {
-        k += 1;
-        if opts.iterations > 0 && k > opts.iterations {
-            break;
-        }
-        let mut newly = Vec::new();
-        for y in 0..h {
-            for x in 0..w {
-                if covered[y * w + x] {
-                    continue;
-                }
-                let hit = offs.iter().any(|&(dx, dy)| {
-                    let (qx, qy) = (x as isize - dx, y as isize - dy);
-                    if qx < 0 || qy < 0 || qx >= w as isize || qy >= h as isize {
-                        wall
-                    } else {
-                        covered[qy as usize * w + qx as usize]
-                    }
-                });
-                if hit {
-                    newly.push(y * w + x);
-                }
-            }
-        }
-        if newly.is_empty() {
-            break;
-        }
-        let value = k.saturating_mul(opts.step).min(255) as u8;
-        for &p in &newly {
-            covered[p] = true;
-            out[p] = value;
-        }
-        if value == 255 {
-            break;
-        }
-    }
-    Image::from_vec(w, h, out)
 }
 
 params! {

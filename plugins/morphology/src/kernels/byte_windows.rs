@@ -13,10 +13,9 @@
 //! segments, one from each half of the row, because `vpalignr` shifts
 //! within 128-bit lanes: no cross-lane shuffle is needed. The k-window at
 //! `x` is then the extremum of two windows of `s = 2^⌊log2 k⌋`, at `x` and
-//! `x + k − s`. Measured on a 4096-pixel row, 1 thread, in a standalone
-//! microbenchmark of the loops: k = 31 534 → 186 ns, k = 15 280 → 156 ns
-//! against the slice passes (windows of 4 and 16 built the same way but
-//! with 3 shifts each: 230 and 193 ns).
+//! `x + k − s`. The levels double rather than quadruple as in the slice
+//! passes: in registers, two doublings take two shifts and two combines
+//! where one quadrupling takes three of each.
 //!
 //! The tests check every window width, on rows shorter than, equal to and
 //! longer than the 32-pixel steps (with short and long tails), against a
@@ -199,10 +198,9 @@ fn double<const MIN: bool, const S: i32>(v: __m256i, next: __m256i) -> __m256i {
 /// Unless `ahead` is null, the cache lines of `ahead[0 .. 32 n]` (the next
 /// output row) are prefetched while this row is written, one line per lane
 /// every 4 steps: the stores of a row then find their lines in the cache
-/// instead of waiting on memory for each (4096² erode square:15 at 1
-/// thread, the prefetch switched off and on in one build, 9 interleaved
-/// rounds: 3.48 → 2.89 ms median; a prefetch of the whole next row at once,
-/// before the row, gained about a quarter of that).
+/// instead of waiting on memory for each. The prefetches are spread over
+/// the row because prefetching the whole next row at once, before the row,
+/// helps much less.
 ///
 /// # Safety
 /// AVX2; `p[0 .. 32 n + 16 (M + Q + 1)]` readable (at most `32 n + 112`:
