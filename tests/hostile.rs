@@ -220,7 +220,7 @@ fn planning_inputs_are_refused_clearly_and_unreachable_goals_are_no_path() {
             "bad.scen",
             "version 1\n0\tm.map\t4\tx\t0\n",
             "scenario",
-            "bad.scen`: line 2: expected 9 fields, found 5",
+            "bad.scen`: line 2: expected 9 fields (bucket map width height start-x start-y goal-x goal-y optimal), found 5",
         ),
         (
             "bad.yaml",

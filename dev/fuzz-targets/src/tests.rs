@@ -7,6 +7,7 @@
 
 use super::*;
 use mmpipe_host::SearchPath;
+use mmpipe_plugin_api::random::SplitMix64;
 
 /// The shipped plugins, loaded from the libraries this crate's
 /// dev-dependencies build beside the test binary.
@@ -37,39 +38,29 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// SplitMix64: a small deterministic generator for the mutations.
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
+/// `0..n` (0 for `n = 0`) by reducing one draw modulo `n`: the reduction
+/// these tests' mutations are drawn with (not [`SplitMix64::below`]'s), so
+/// that a salt always gives the same mutations.
+fn below(rng: &mut SplitMix64, n: usize) -> usize {
+    (rng.next_u64() % n.max(1) as u64) as usize
 }
 
 /// One to four byte-level edits: flip, overwrite, insert, delete, or
 /// splice in a piece of another seed.
-fn mutate(seed: &[u8], other: &[u8], rng: &mut Mix) -> Vec<u8> {
+fn mutate(seed: &[u8], other: &[u8], rng: &mut SplitMix64) -> Vec<u8> {
     let mut out = seed.to_vec();
-    for _ in 0..=rng.below(4) {
-        let at = rng.below(out.len() + 1);
-        match rng.below(5) {
-            0 if at < out.len() => out[at] ^= 1 << rng.below(8),
-            1 if at < out.len() => out[at] = rng.next() as u8,
-            2 => out.insert(at, *b"=[]{}\"\n0.9-:x,".get(rng.below(14)).unwrap_or(&b'0')),
+    for _ in 0..=below(rng, 4) {
+        let at = below(rng, out.len() + 1);
+        match below(rng, 5) {
+            0 if at < out.len() => out[at] ^= 1 << below(rng, 8),
+            1 if at < out.len() => out[at] = rng.next_u64() as u8,
+            2 => out.insert(at, *b"=[]{}\"\n0.9-:x,".get(below(rng, 14)).unwrap_or(&b'0')),
             3 if at < out.len() => {
                 out.remove(at);
             }
             _ if !other.is_empty() => {
-                let from = rng.below(other.len());
-                let len = rng.below(other.len() - from + 1).min(64);
+                let from = below(rng, other.len());
+                let len = below(rng, other.len() - from + 1).min(64);
                 out.splice(at..at, other[from..from + len].iter().copied());
             }
             _ => {}
@@ -86,10 +77,10 @@ fn smoke(target: Target, seeds: &[Vec<u8>], mutations: usize, salt: u64) {
     for seed in seeds {
         target(registry, seed);
     }
-    let mut rng = Mix(salt);
+    let mut rng = SplitMix64::new(salt);
     for _ in 0..mutations {
-        let seed = &seeds[rng.below(seeds.len())];
-        let other = &seeds[rng.below(seeds.len())];
+        let seed = &seeds[below(&mut rng, seeds.len())];
+        let other = &seeds[below(&mut rng, seeds.len())];
         target(registry, &mutate(seed, other, &mut rng));
     }
 }
@@ -166,9 +157,9 @@ pub(crate) fn reader_seeds() -> Vec<Vec<u8>> {
 
 /// Seeds of the operators target: a few structured byte strings.
 pub(crate) fn operator_seeds() -> Vec<Vec<u8>> {
-    let mut rng = Mix(7);
+    let mut rng = SplitMix64::new(7);
     (0..24)
-        .map(|i| (0..64 + 16 * i).map(|_| rng.next() as u8).collect())
+        .map(|i| (0..64 + 16 * i).map(|_| rng.next_u64() as u8).collect())
         .collect()
 }
 
@@ -207,10 +198,10 @@ fn issue_14_validate_refuses_every_parameter_value_run_would_refuse() {
         .collect();
     names.sort_unstable();
     assert!(names.len() >= 20, "most operators are callable: {names:?}");
-    let mut rng = Mix(14);
+    let mut rng = SplitMix64::new(14);
     for name in names {
         for _ in 0..48 {
-            let data: Vec<u8> = (0..256).map(|_| rng.next() as u8).collect();
+            let data: Vec<u8> = (0..256).map(|_| rng.next_u64() as u8).collect();
             crate::operator(registry, name, &data);
         }
     }

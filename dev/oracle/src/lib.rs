@@ -3,8 +3,9 @@
 //! What every plugin's oracle test needs, in one place: the fixtures of
 //! `shared/fixtures` (expected outputs computed independently with numpy and
 //! scipy, listed in `cases.json`), the readers for the files they name (PNG
-//! and 2-D `.npy` arrays), a case's parameters as operator [`Value`]s, and
-//! the `exact` / `abs` comparison rules for images.
+//! through `image`, 2-D `.npy` arrays with the io plugin's reader, the one
+//! the `load` operator uses: [`npy`]), a case's parameters as operator
+//! [`Value`]s, and the `exact` / `abs` comparison rules for images.
 //!
 //! The fixtures are third-party data that lives beside the repository, not
 //! in it; [`Fixtures::open`] says loudly when they are missing and returns
@@ -12,7 +13,6 @@
 //! of the suite still runs. A dev-dependency of the plugin crates: plugin
 //! authors' own crates never need it.
 
-use mmpipe_host::schema_json::json_to_value;
 use mmpipe_plugin_api::{Image, OwnedImage, Value};
 use serde_json::Value as Json;
 use std::path::{Path, PathBuf};
@@ -122,65 +122,24 @@ pub fn load_png(path: &Path) -> Result<Image<u8>, String> {
     Ok(Image::from_vec(w as usize, h as usize, g.into_raw()))
 }
 
-/// A fixture `.npy` array: 2-D, C order, `<f4` or `<f8`.
+// The `.npy` reader of the `load` operator, compiled in from the io
+// plugin's source (it needs only std). Not a dependency on the plugin
+// crate: every plugin exports the same unmangled entry symbol, so the io
+// plugin linked into another plugin's test binary would clash with that
+// plugin's own entry. Public so that a test reads arrays exactly as `load`
+// does.
+#[path = "../../../plugins/io/src/npy.rs"]
+pub mod npy;
+
+/// A fixture `.npy` array (2-D, C order; the fixtures hold `<f4` and `<f8`),
+/// read by the `load` operator's own reader, values exact.
 pub fn load_npy(path: &Path) -> Result<Grid, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    if bytes.len() < 12 || &bytes[..6] != b"\x93NUMPY" {
-        return Err(format!("{}: not a .npy file", path.display()));
-    }
-    let (header_len, start) = match bytes[6] {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        _ => (
-            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-            12,
-        ),
-    };
-    let header = bytes
-        .get(start..start + header_len)
-        .ok_or_else(|| format!("{}: header runs past the end", path.display()))?;
-    let header = std::str::from_utf8(header).map_err(|e| format!("{}: {e}", path.display()))?;
-    if header.contains("'fortran_order': True") {
-        return Err(format!("{}: fortran order", path.display()));
-    }
-    let descr = ["<f4", "<f8"]
-        .into_iter()
-        .find(|d| header.contains(&format!("'descr': '{d}'")))
-        .ok_or_else(|| format!("{}: unsupported dtype in {header}", path.display()))?;
-    let shape = header
-        .split("'shape': (")
-        .nth(1)
-        .and_then(|s| s.split(')').next())
-        .ok_or_else(|| format!("{}: no shape in {header}", path.display()))?;
-    let dims: Vec<usize> = shape
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| {
-            s.parse()
-                .map_err(|e| format!("{}: shape {shape}: {e}", path.display()))
-        })
-        .collect::<Result<_, _>>()?;
-    let [height, width] = dims[..] else {
-        return Err(format!("{}: shape {shape} is not 2-D", path.display()));
-    };
-    let body = &bytes[start + header_len..];
-    let data: Vec<f64> = if descr == "<f4" {
-        body.chunks_exact(4)
-            .map(|c| f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])))
-            .collect()
-    } else {
-        body.chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect()
-    };
-    if data.len() != width * height {
-        return Err(format!(
-            "{}: {} values for {width}x{height}",
-            path.display(),
-            data.len()
-        ));
-    }
-    Ok(Grid { width, height, data })
+    let (header, data) = npy::read_file(path)?;
+    Ok(Grid {
+        width: header.width,
+        height: header.height,
+        data: data.to_f64(),
+    })
 }
 
 /// An input image: a `.npy` array as grayf32, anything else as gray8.
@@ -204,7 +163,8 @@ pub fn load_expected(path: &Path) -> Result<Grid, String> {
 }
 
 /// A case's `params`, as operator parameters (converted as the host
-/// converts JSON values).
+/// converts JSON parameter values: integers stay integers, objects keep
+/// their order, `null` is refused).
 pub fn params(case: &Json) -> Result<Vec<(String, Value)>, String> {
     case["params"]
         .as_object()
@@ -217,6 +177,25 @@ pub fn params(case: &Json) -> Result<Vec<(String, Value)>, String> {
             ))
         })
         .collect()
+}
+
+/// One JSON value as an operator [`Value`].
+fn json_to_value(json: &Json) -> Result<Value, String> {
+    Ok(match json {
+        Json::Bool(b) => Value::Bool(*b),
+        Json::Number(n) => match n.as_i64() {
+            Some(i) => Value::Int(i),
+            None => Value::Float(n.as_f64().ok_or("number out of range")?),
+        },
+        Json::String(s) => Value::Str(s.clone()),
+        Json::Array(items) => Value::List(items.iter().map(json_to_value).collect::<Result<_, _>>()?),
+        Json::Object(map) => Value::Table(
+            map.iter()
+                .map(|(k, v)| Ok((k.clone(), json_to_value(v)?)))
+                .collect::<Result<_, String>>()?,
+        ),
+        Json::Null => return Err("null is not a value".to_string()),
+    })
 }
 
 /// Compares an output image with the expected one by the case's rule

@@ -141,6 +141,7 @@ impl PipelineBuilder {
             plugin: None,
             inputs: Vec::new(),
             params: Vec::new(),
+            frames: None,
         });
         self
     }
@@ -367,7 +368,16 @@ pub fn toml_text(value: &Value) -> String {
         Value::Int(i) => i.to_string(),
         Value::Float(f) if f.is_nan() => "nan".to_string(),
         Value::Float(f) if f.is_infinite() => if *f > 0.0 { "inf" } else { "-inf" }.to_string(),
-        Value::Float(f) => mmpipe_plugin_api::schema::format_float(*f),
+        // Integral floats from 1e15 up print without a point, which would
+        // read back as an integer (or overflow one).
+        Value::Float(f) => {
+            let text = mmpipe_plugin_api::schema::format_float(*f);
+            if text.contains(['.', 'e', 'E']) {
+                text
+            } else {
+                format!("{text}.0")
+            }
+        }
         Value::Str(s) => quote(s),
         Value::List(items) => format!("[{}]", items.iter().map(toml_text).collect::<Vec<_>>().join(", ")),
         Value::Table(entries) => {
@@ -399,6 +409,7 @@ mod tests {
     fn values_read_back_as_themselves() {
         for v in [
             Value::Float(2.0),
+            Value::Float(1e20),
             Value::Float(f64::NAN),
             Value::Int(-3),
             Value::Str("a \"b\"\n".into()),

@@ -68,7 +68,9 @@
 //!
 //! [`testing::run`] runs an operator in-process for unit tests, through the
 //! same ABI the host uses. [`host`] is the host's side of the ABI, for
-//! hosts: mmpipe's own host and the in-process test harness.
+//! hosts: mmpipe's own host and the in-process test harness. [`random`] is
+//! the one seeded generator of the tree, for operators that draw at random
+//! (and the tools around them), so that what a seed gives never changes.
 #![deny(missing_docs)]
 
 pub mod abi;
@@ -77,6 +79,7 @@ pub mod image;
 pub mod operator;
 pub mod parallel;
 pub mod params;
+pub mod random;
 pub mod schema;
 pub mod se;
 pub mod testing;

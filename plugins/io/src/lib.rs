@@ -131,6 +131,7 @@ fn load_npy(ctx: &RunContext<'_>, path: &str) -> Result<(), OpError> {
         npy::Data::U8(v) => emit(ctx, w, h, &v, 1, |p| p[0]),
         npy::Data::U16(v) => emit(ctx, w, h, &v, 1, |p| p[0]),
         npy::Data::F32(v) => emit(ctx, w, h, &v, 1, |p| p[0]),
+        npy::Data::F64(v) => emit(ctx, w, h, &v, 1, |p| p[0] as f32),
     }
 }
 

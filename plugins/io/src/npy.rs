@@ -7,6 +7,17 @@
 //! bounded, the shape is checked before any pixel memory is allocated, and
 //! a short file is reported as truncated instead of being read past.
 //!
+//! It is the one `.npy` reader of the tree: the `load` operator reads with
+//! it, and so do the tools that exchange arrays with numpy (the oracle
+//! fixtures' test support, the imageproc benchmark peer). They compile this
+//! file into themselves (`#[path]`) rather than depend on the plugin crate,
+//! whose unmangled entry symbol would clash with another plugin's in a test
+//! binary, so it uses nothing but std. The API: [`read_file`] (or [`decode`]
+//! for bytes in memory) gives the [`Header`] and the [`Data`], exactly as
+//! stored; [`read_header`] then [`read_data`] do the same from a stream, so
+//! that a caller can refuse an array by its shape before reading its data;
+//! [`encode`] writes an array as `np.save` does.
+//!
 //! Format (<https://numpy.org/doc/stable/reference/generated/numpy.lib.format.html>):
 //! the magic `\x93NUMPY`, a major and minor version byte, the header length
 //! (`u16` little-endian for version 1, `u32` for versions 2 and 3), then an
@@ -15,6 +26,7 @@
 //! then the raw data.
 
 use std::io::Read;
+use std::path::Path;
 
 /// The file signature.
 pub const MAGIC: &[u8; 6] = b"\x93NUMPY";
@@ -91,15 +103,30 @@ impl Header {
     }
 }
 
-/// The pixels of an array, `f8` already narrowed to `f32`.
+/// The elements of an array, row-major, in the type they are stored in
+/// (native byte order).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Data {
     /// From `u1`.
     U8(Vec<u8>),
     /// From `u2`.
     U16(Vec<u16>),
-    /// From `f4` or `f8`.
+    /// From `f4`.
     F32(Vec<f32>),
+    /// From `f8`.
+    F64(Vec<f64>),
+}
+
+impl Data {
+    /// Every element as `f64` (exact for all four types).
+    pub fn to_f64(&self) -> Vec<f64> {
+        match self {
+            Data::U8(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            Data::U16(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            Data::F32(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            Data::F64(v) => v.clone(),
+        }
+    }
 }
 
 /// Reads and validates the magic, version and header.
@@ -203,16 +230,16 @@ pub fn read_data<R: Read>(r: &mut R, header: &Header) -> Result<Data, String> {
                 })
                 .collect(),
         ),
-        Dtype::F64 => Data::F32(
+        Dtype::F64 => Data::F64(
             bytes
                 .chunks_exact(8)
                 .map(|c| {
                     let b: [u8; 8] = c.try_into().expect("chunks of 8");
-                    (if be {
+                    if be {
                         f64::from_be_bytes(b)
                     } else {
                         f64::from_le_bytes(b)
-                    }) as f32
+                    }
                 })
                 .collect(),
         ),
@@ -224,6 +251,17 @@ pub fn decode(bytes: &[u8]) -> Result<(Header, Data), String> {
     let mut r = bytes;
     let header = read_header(&mut r)?;
     let data = read_data(&mut r, &header)?;
+    Ok((header, data))
+}
+
+/// Reads a whole `.npy` file. Errors name the file: `"a.npy is truncated:
+/// ..."`, `"cannot read a.npy: ..."`.
+pub fn read_file(path: &Path) -> Result<(Header, Data), String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut r = std::io::BufReader::new(file);
+    let named = |e: String| format!("{} {e}", path.display());
+    let header = read_header(&mut r).map_err(named)?;
+    let data = read_data(&mut r, &header).map_err(named)?;
     Ok((header, data))
 }
 
@@ -615,7 +653,28 @@ mod tests {
 
         let (h, d) = decode(&encode(2, 2, [0.1f64, 0.2, 0.3, 1e300])).unwrap();
         assert_eq!(h.dtype, Dtype::F64);
-        assert_eq!(d, Data::F32(vec![0.1, 0.2, 0.3, f32::INFINITY]));
+        assert_eq!(d, Data::F64(vec![0.1, 0.2, 0.3, 1e300]));
+        assert_eq!(d.to_f64(), vec![0.1, 0.2, 0.3, 1e300]);
+        assert_eq!(Data::F32(vec![0.5, -2.0]).to_f64(), vec![0.5, -2.0]);
+        assert_eq!(Data::U16(vec![65535]).to_f64(), vec![65535.0]);
+    }
+
+    #[test]
+    fn files_are_read_and_their_errors_name_them() {
+        let dir = std::env::temp_dir().join(format!("mmpipe-npy-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.npy");
+        std::fs::write(&path, encode(2, 1, [1.5f32, -2.0])).unwrap();
+        let (h, d) = read_file(&path).unwrap();
+        assert_eq!((h.width, h.height, d), (2, 1, Data::F32(vec![1.5, -2.0])));
+        let mut short = encode(2, 1, [1.5f32, -2.0]);
+        short.truncate(short.len() - 1);
+        std::fs::write(&path, short).unwrap();
+        let e = read_file(&path).unwrap_err();
+        assert!(e.starts_with(&format!("{} is truncated", path.display())), "{e}");
+        let e = read_file(&dir.join("none.npy")).unwrap_err();
+        assert!(e.starts_with("cannot read ") && e.contains("none.npy"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
@@ -644,7 +703,7 @@ mod tests {
         // Version 3 and big-endian floats.
         let dict = "{'descr': '>f8', 'fortran_order': False, 'shape': (1, 1)}";
         let (_, d) = decode(&with_header(3, dict, &2.0f64.to_be_bytes())).unwrap();
-        assert_eq!(d, Data::F32(vec![2.0]));
+        assert_eq!(d, Data::F64(vec![2.0]));
         // Trailing data is ignored, as np.load does.
         let dict = "{'descr': '|u1', 'fortran_order': False, 'shape': (1, 1), }";
         let (_, d) = decode(&with_header(1, dict, &[9, 9, 9])).unwrap();

@@ -116,7 +116,7 @@ fn npy_dtypes() {
     assert_eq!(h.dtype, npy::Dtype::F64);
     assert_eq!(
         d,
-        npy::Data::F32(gray8().pixels().iter().map(|&p| f32::from(p)).collect())
+        npy::Data::F64(gray8().pixels().iter().map(|&p| f64::from(p)).collect())
     );
     let back = round_trip(gray16().into(), &dir, "y.npy", &[("npy_dtype", "f4".into())]);
     let expect: Vec<f32> = gray16().pixels().iter().map(|&p| f32::from(p)).collect();

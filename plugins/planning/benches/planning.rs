@@ -17,19 +17,13 @@ use mmpipe_planning::landmap::{self, Options};
 use mmpipe_planning::maps::{parse_map, parse_scen};
 use mmpipe_planning::weighted;
 use mmpipe_plugin_api::parallel::{Serial, Threads};
+use mmpipe_plugin_api::random::mix;
 use mmpipe_plugin_api::{Image, StructuringElement};
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
 
 const MAPS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/maps");
-
-fn mix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    x ^ (x >> 31)
-}
 
 fn random_map(w: usize, h: usize, percent: u64, seed: u64) -> Image<u8> {
     Image::from_fn(w, h, |x, y| {

@@ -90,6 +90,8 @@ pub fn parse_map(text: &str) -> Result<Image<u8>, String> {
 /// One problem of a `.scen` file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenProblem {
+    /// The 1-based line of the file it is on, for messages about it.
+    pub line: usize,
     /// Column 1: bucket (⌊optimal/4⌋ for most problems).
     pub bucket: u32,
     /// Column 2: the map's file name (as written).
@@ -114,7 +116,12 @@ pub fn parse_scen(text: &str) -> Result<Vec<ScenProblem>, String> {
     let mut lines = text.lines().enumerate();
     match lines.next() {
         Some((_, l)) if l.trim_start().starts_with("version") => {}
-        Some((_, l)) => return Err(format!("line 1: expected `version 1`, found \"{l}\"")),
+        Some((_, l)) => {
+            return Err(format!(
+                "line 1: expected `version 1`, found \"{}\" (is this a .scen file?)",
+                l.trim_end()
+            ))
+        }
         None => return Err("empty scenario file".into()),
     }
     for (i, l) in lines {
@@ -123,7 +130,11 @@ pub fn parse_scen(text: &str) -> Result<Vec<ScenProblem>, String> {
         }
         let f: Vec<&str> = l.split_whitespace().collect();
         if f.len() != 9 {
-            return Err(format!("line {}: expected 9 fields, found {}", i + 1, f.len()));
+            return Err(format!(
+                "line {}: expected 9 fields (bucket map width height start-x start-y goal-x goal-y optimal), found {}",
+                i + 1,
+                f.len()
+            ));
         }
         let int = |k: usize, what: &str| -> Result<usize, String> {
             f[k].parse::<usize>().map_err(|_| {
@@ -147,6 +158,7 @@ pub fn parse_scen(text: &str) -> Result<Vec<ScenProblem>, String> {
                 )
             })?;
         let p = ScenProblem {
+            line: i + 1,
             bucket: int(0, "bucket")? as u32,
             map: f[1].to_string(),
             width: int(2, "width")?,
@@ -576,12 +588,20 @@ impl Operator for Scenario {
                 "Reads line `index` (0-based, after the `version` line) of a Moving AI `.scen` file and outputs \
                  it as a table {bucket, map, width, height, start [x, y], goal [x, y], optimal_length}, plus \
                  the optimal length as a scalar (8-connected, sqrt 2 diagonals, no corner cutting: what \
-                 `astar` with lambda = 0 reproduces). A malformed file is an input error naming the line.",
+                 `astar` with lambda = 0 reproduces). `problems` holds every problem of the file, one \
+                 column per field, for programs that sample a benchmark (`mmpipe evaluate`). A malformed \
+                 file (or a start or goal outside the width and height of its line) is an input error \
+                 naming the line.",
             )
             .output(PortSpec::table("problem").doc(
                 "The problem: bucket, map (file name as written), width, height, start [x, y], goal [x, y], optimal_length",
             ))
             .output(PortSpec::scalar("optimal_length").doc("The problem's optimal length, in pixels"))
+            .output(PortSpec::table("problems").doc(
+                "Every problem of the file in file order, as columns of equal length: line (1-based, in the file), \
+                 bucket, map, width, height, start [x, y], goal [x, y], optimal_length, decimals (digits \
+                 optimal_length is written with)",
+            ))
     }
 
     fn run(&self, ctx: &RunContext<'_>, params: &ScenarioParams) -> Result<(), OpError> {
@@ -590,19 +610,40 @@ impl Operator for Scenario {
             parse_scen(&read_text(path)?).map_err(|e| OpError::invalid_input(format!("`{path}`: {e}")))?;
         // `check` refused an index past the end; the file may have changed since.
         let p = problem(&problems, params.index, path).map_err(OpError::invalid_input)?;
-        let pt = |(x, y): (usize, usize)| Value::List(vec![Value::Int(x as i64), Value::Int(y as i64)]);
         let table = Value::Table(vec![
             ("bucket".into(), Value::Int(i64::from(p.bucket))),
             ("map".into(), Value::Str(p.map.clone())),
             ("width".into(), Value::Int(p.width as i64)),
             ("height".into(), Value::Int(p.height as i64)),
-            ("start".into(), pt(p.start)),
-            ("goal".into(), pt(p.goal)),
+            ("start".into(), point(p.start)),
+            ("goal".into(), point(p.goal)),
             ("optimal_length".into(), Value::Float(p.optimal)),
         ]);
         ctx.set_data("problem", &table)?;
-        ctx.set_scalar("optimal_length", p.optimal)
+        ctx.set_scalar("optimal_length", p.optimal)?;
+        ctx.set_data("problems", &columns(&problems))
     }
+}
+
+fn point((x, y): (usize, usize)) -> Value {
+    Value::List(vec![Value::Int(x as i64), Value::Int(y as i64)])
+}
+
+/// The `problems` table: one list per field, in file order.
+fn columns(problems: &[ScenProblem]) -> Value {
+    let int = |n: usize| Value::Int(n as i64);
+    let column = |f: &dyn Fn(&ScenProblem) -> Value| Value::List(problems.iter().map(f).collect());
+    Value::Table(vec![
+        ("line".into(), column(&|p| int(p.line))),
+        ("bucket".into(), column(&|p| Value::Int(i64::from(p.bucket)))),
+        ("map".into(), column(&|p| Value::Str(p.map.clone()))),
+        ("width".into(), column(&|p| int(p.width))),
+        ("height".into(), column(&|p| int(p.height))),
+        ("start".into(), column(&|p| point(p.start))),
+        ("goal".into(), column(&|p| point(p.goal))),
+        ("optimal_length".into(), column(&|p| Value::Float(p.optimal))),
+        ("decimals".into(), column(&|p| Value::Int(i64::from(p.decimals)))),
+    ])
 }
 
 #[cfg(test)]
@@ -646,6 +687,10 @@ mod tests {
         assert!(e.contains("line 2: goal (9, 1) is outside"), "{e}");
         let e = parse_scen("version 1\n0 a.map 4 4 1 1 1\n").unwrap_err();
         assert!(e.contains("line 2: expected 9 fields"), "{e}");
+        assert_eq!(
+            parse_scen("hello\r\n").unwrap_err(),
+            "line 1: expected `version 1`, found \"hello\" (is this a .scen file?)"
+        );
     }
 
     #[test]
@@ -728,6 +773,30 @@ mod tests {
         std::fs::write(&scen, "version 1\n0\ta.map\t2\t1\t0\t0\t0\t0\t0\n").unwrap();
         let out = testing::run(&Scenario, &[], &[("path", scen.display().to_string().into())]).unwrap();
         assert_eq!(out.scalar("optimal_length"), 0.0);
+        std::fs::write(
+            &scen,
+            "version 1\n0\ta.map\t2\t1\t0\t0\t0\t0\t0\n\n3 b.map 2 1 1 0 0 0 1.25\n",
+        )
+        .unwrap();
+        let out = testing::run(&Scenario, &[], &[("path", scen.display().to_string().into())]).unwrap();
+        let column = |name: &str| {
+            out.data("problems")
+                .get(name)
+                .and_then(Value::as_list)
+                .unwrap()
+                .to_vec()
+        };
+        let ints = |v: &[i64]| v.iter().map(|&i| Value::Int(i)).collect::<Vec<_>>();
+        assert_eq!(column("line"), ints(&[2, 4]), "blank lines keep the numbering");
+        assert_eq!(column("bucket"), ints(&[0, 3]));
+        assert_eq!(column("map"), vec![Value::from("a.map"), Value::from("b.map")]);
+        assert_eq!(column("start")[1], Value::List(ints(&[1, 0])));
+        assert_eq!(
+            column("optimal_length"),
+            vec![Value::Float(0.0), Value::Float(1.25)]
+        );
+        assert_eq!(column("decimals"), ints(&[0, 2]));
+        std::fs::write(&scen, "version 1\n0\ta.map\t2\t1\t0\t0\t0\t0\t0\n").unwrap();
         let e = testing::run(
             &Scenario,
             &[],

@@ -24,8 +24,9 @@
 //! processing, not to an ambiguous scene. Everything derives from `seed`
 //! through [`SplitMix64`], so a room is the same on every machine.
 
-use crate::{in_row, Bounds, SplitMix64};
+use crate::{in_row, Bounds};
 use mmpipe_plugin_api::params::ParamValues;
+use mmpipe_plugin_api::random::SplitMix64;
 use mmpipe_plugin_api::{
     params, Image, OpError, OpSchema, Operator, Params, PixelFormat, PortSpec, RunContext,
 };

@@ -32,6 +32,14 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+// mmpipe's `.npy` reader, the `load` operator's own, compiled in from the
+// io plugin's source: it needs only std, while depending on the plugin
+// crate would build the plugin, its image codecs and the plugin API into
+// this peer. The peer uses only `read_file`.
+#[path = "../../../../plugins/io/src/npy.rs"]
+#[allow(dead_code)]
+mod npy;
+
 type Gray8 = ImageBuffer<Luma<u8>, Vec<u8>>;
 type GrayF32 = ImageBuffer<Luma<f32>, Vec<f32>>;
 
@@ -41,54 +49,33 @@ enum Input {
     F32(GrayF32),
 }
 
-/// Reads a 2-D C-order `.npy` file of `|u1` or `<f4`.
+/// Reads a 2-D C-order `.npy` file of `|u1` or `<f4` (the dtypes the
+/// harness writes), with mmpipe's own reader.
 fn read_npy(path: &Path) -> Result<Input, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-        return Err(format!("{}: not a .npy file", path.display()));
-    }
-    let (header_len, start) = match bytes[6] {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        _ => (
-            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-            12,
-        ),
+    let (header, data) = npy::read_file(path)?;
+    let too_large = || {
+        format!(
+            "{}: {}x{} is too large",
+            path.display(),
+            header.width,
+            header.height
+        )
     };
-    let header = std::str::from_utf8(&bytes[start..start + header_len]).map_err(|e| e.to_string())?;
-    if header.contains("'fortran_order': True") {
-        return Err(format!("{}: Fortran order is not supported", path.display()));
-    }
-    let shape = header
-        .split("'shape': (")
-        .nth(1)
-        .and_then(|s| s.split(')').next())
-        .ok_or_else(|| format!("{}: no shape in {header}", path.display()))?;
-    let dims: Vec<u32> = shape
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().map_err(|e| format!("shape {shape}: {e}")))
-        .collect::<Result<_, _>>()?;
-    let [height, width] = dims[..] else {
-        return Err(format!("{}: shape ({shape}) is not 2-D", path.display()));
+    let (Ok(width), Ok(height)) = (u32::try_from(header.width), u32::try_from(header.height)) else {
+        return Err(too_large());
     };
-    let body = &bytes[start + header_len..];
-    let n = width as usize * height as usize;
-    if header.contains("'descr': '|u1'") {
-        let data = body.get(..n).ok_or("truncated file")?.to_vec();
-        Ok(Input::U8(Gray8::from_raw(width, height, data).ok_or("bad size")?))
-    } else if header.contains("'descr': '<f4'") {
-        let data: Vec<f32> = body
-            .get(..4 * n)
-            .ok_or("truncated file")?
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        Ok(Input::F32(
-            GrayF32::from_raw(width, height, data).ok_or("bad size")?,
-        ))
-    } else {
-        Err(format!("{}: unsupported dtype in {header}", path.display()))
+    match data {
+        npy::Data::U8(v) => Ok(Input::U8(
+            Gray8::from_raw(width, height, v).ok_or_else(too_large)?,
+        )),
+        npy::Data::F32(v) => Ok(Input::F32(
+            GrayF32::from_raw(width, height, v).ok_or_else(too_large)?,
+        )),
+        _ => Err(format!(
+            "{}: dtype {} is not one the peer times (|u1, <f4)",
+            path.display(),
+            header.dtype.descr()
+        )),
     }
 }
 
@@ -216,13 +203,8 @@ mod tests {
     fn reads_npy_files() {
         let dir = std::env::temp_dir().join(format!("imageproc-peer-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let header = "{'descr': '|u1', 'fortran_order': False, 'shape': (2, 3), }";
-        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-        bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-        bytes.extend_from_slice(header.as_bytes());
-        bytes.extend_from_slice(&[1, 2, 3, 4, 5, 6]);
         let path = dir.join("a.npy");
-        std::fs::write(&path, bytes).unwrap();
+        std::fs::write(&path, npy::encode(3, 2, [1u8, 2, 3, 4, 5, 6])).unwrap();
         let Input::U8(img) = read_npy(&path).unwrap() else {
             panic!("not u8")
         };
