@@ -64,15 +64,21 @@ pub fn test_plugins() -> &'static Path {
     DIR.get_or_init(|| {
         let target = repo().join("target/test-plugins");
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
+        // Captured, so that cargo's progress does not land in the middle of
+        // the test log; shown only when the build fails.
+        let out = Command::new(cargo)
             .args(["build", "--offline", "--quiet", "--manifest-path"])
             .arg(repo().join("tests/plugins/Cargo.toml"))
             .arg("--target-dir")
             .arg(&target)
             .env_remove("RUSTFLAGS")
-            .status()
+            .output()
             .expect("cargo runs");
-        assert!(status.success(), "building tests/plugins failed");
+        assert!(
+            out.status.success(),
+            "building tests/plugins failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         target.join("debug")
     })
 }

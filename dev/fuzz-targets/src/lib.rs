@@ -68,6 +68,7 @@ pub fn pipeline(registry: &Registry, data: &[u8]) {
         sets,
         output_dir: Some(scratch()),
         inputs: Vec::new(),
+        sequence: false,
     };
     let checked = load_text("fuzz.toml", text, &scratch(), &options, registry);
     let rendered = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);

@@ -1,21 +1,21 @@
 //! `mmpipe calibrate`: the paper's "training process". A pipeline with a
 //! `[sweep]` is run on every (image, ideal) pair of a data set; the mean
-//! metric of each swept value picks the value to use on new images.
+//! metric of each swept value picks the value to use on new images
+//! (`mmpipe_host::modes::calibrate`).
 //!
-//! Pairs come from an index CSV (columns named like the pipeline's inputs,
-//! or mapped with `--map ideal=mask`) or from a folder with `images/` and
-//! `masks/` of matching file stems. An unreadable pair is reported and
-//! skipped, never fatal.
+//! This file is the command's side: its arguments (`--map`, `--where`,
+//! `--group-by`), the progress bar and warnings for skipped pairs, and the
+//! tables (`mmpipe_report::calibration`), written as CSV and Markdown and
+//! printed, with the `--set` that applies the best value.
 
 use crate::report;
 use crate::PipelineArgs;
 use clap::Args;
-use mmpipe_host::graph::Goal;
+use mmpipe_host::modes::calibrate::{self, CalibrateOptions, PairResult};
+use mmpipe_host::modes::Progress;
 use mmpipe_host::{load_file, Registry, Runtime};
-use mmpipe_plugin_api::Value;
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Arguments of `mmpipe calibrate`.
@@ -43,94 +43,6 @@ pub struct CalibrateArgs {
     table: String,
 }
 
-/// One pair: an id, the CSV row, and the files for each pipeline input.
-struct Pair {
-    id: String,
-    row: BTreeMap<String, String>,
-    files: Vec<(String, PathBuf)>,
-}
-
-fn split_csv_line(line: &str) -> Vec<String> {
-    let mut fields = Vec::new();
-    let mut field = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                field.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => fields.push(std::mem::take(&mut field)),
-            (c, _) => field.push(c),
-        }
-    }
-    fields.push(field);
-    fields
-}
-
-fn read_rows(path: &Path) -> Result<Vec<BTreeMap<String, String>>, String> {
-    if path.is_dir() {
-        let images = path.join("images");
-        let masks = path.join("masks");
-        let mut rows = Vec::new();
-        let mut entries: Vec<PathBuf> = std::fs::read_dir(&images)
-            .map_err(|e| {
-                format!(
-                    "{}: {e} (a pairs folder holds images/ and masks/)",
-                    images.display()
-                )
-            })?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .collect();
-        entries.sort();
-        for image in entries {
-            let stem = image
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let mask = std::fs::read_dir(&masks)
-                .ok()
-                .and_then(|it| {
-                    it.filter_map(|e| e.ok().map(|e| e.path()))
-                        .find(|m| m.file_stem().is_some_and(|s| s.to_string_lossy() == stem))
-                })
-                .map(|m| m.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let mut row = BTreeMap::new();
-            row.insert("id".to_string(), stem);
-            row.insert("image".to_string(), image.to_string_lossy().into_owned());
-            row.insert("mask".to_string(), mask);
-            rows.push(row);
-        }
-        return Ok(rows);
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header = split_csv_line(
-        lines
-            .next()
-            .ok_or_else(|| format!("{} is empty", path.display()))?,
-    );
-    Ok(lines
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(split_csv_line(l))
-                .collect::<BTreeMap<_, _>>()
-        })
-        .collect())
-}
-
-fn value_text(v: &Value) -> String {
-    match v {
-        Value::Str(s) => s.clone(),
-        other => other.to_string(),
-    }
-}
-
 /// Runs `mmpipe calibrate`.
 pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color: bool) -> ExitCode {
     // The pipeline itself must be valid and have a sweep and named inputs.
@@ -142,23 +54,18 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
     let Some(graph) = base.graph else {
         return report::invalid(&base.problems);
     };
-    let Some(sweep) = graph.sweep.clone() else {
+    if graph.sweep.is_none() {
         return report::usage_error("calibration needs a pipeline with a [sweep]");
-    };
+    }
     let declared = crate::declared_inputs(&args.pipeline.file);
     if declared.is_empty() {
         return report::usage_error(
             "calibration needs named inputs ([pipeline] inputs = { image = ..., ideal = ... })",
         );
     }
-    let rows = match read_rows(&args.pairs) {
+    let rows = match calibrate::read_rows(&args.pairs) {
         Ok(rows) => rows,
         Err(e) => return report::usage_error(&e),
-    };
-    let base_dir = if args.pairs.is_dir() {
-        PathBuf::new()
-    } else {
-        args.pairs.parent().map(Path::to_path_buf).unwrap_or_default()
     };
     let mut maps: BTreeMap<String, String> = BTreeMap::new();
     for m in &args.maps {
@@ -174,33 +81,7 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
         .iter()
         .filter_map(|f| f.split_once('=').map(|(a, b)| (a.to_string(), b.to_string())))
         .collect();
-    let mut pairs = Vec::new();
-    for (i, row) in rows.into_iter().enumerate() {
-        if !filters.iter().all(|(c, v)| row.get(c) == Some(v)) {
-            continue;
-        }
-        let mut files = Vec::new();
-        for input in &declared {
-            let column = maps.get(input).cloned().unwrap_or_else(|| {
-                if row.contains_key(input) || input != "ideal" {
-                    input.clone()
-                } else {
-                    "mask".to_string()
-                }
-            });
-            if let Some(file) = row.get(&column).filter(|f| !f.is_empty()) {
-                files.push((input.clone(), base_dir.join(file)));
-            }
-        }
-        let id = row
-            .get("id")
-            .map(|id| match row.get("dataset") {
-                Some(d) => format!("{d}/{id}"),
-                None => id.clone(),
-            })
-            .unwrap_or_else(|| format!("row {}", i + 1));
-        pairs.push(Pair { id, row, files });
-    }
+    let pairs = calibrate::pairs(rows, &args.pairs, &declared, &maps, &filters);
     if pairs.is_empty() {
         return report::usage_error(&format!("{} lists no pairs", args.pairs.display()));
     }
@@ -212,128 +93,40 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    // metrics[value][pair]
-    let mut metrics: Vec<Vec<Option<f64>>> = vec![Vec::new(); sweep.values.len()];
-    let mut used: Vec<&Pair> = Vec::new();
-    let mut skipped = 0;
-    for pair in &pairs {
-        bar.set_message(pair.id.clone());
-        let mut options = args.pipeline.options(None);
-        options.inputs.extend(
-            pair.files
-                .iter()
-                .map(|(input, f)| format!("{input}={}", f.display())),
-        );
-        let checked = load_file(&args.pipeline.file, &options, registry);
-        let outcome = match checked.graph {
-            Some(g) => mmpipe_host::sweep::measure(rt, &g).map_err(|errors| {
-                errors
-                    .iter()
-                    .map(ToString::to_string)
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            }),
-            None => Err(checked
-                .problems
-                .iter()
-                .find(|p| !p.warning)
-                .map(|p| p.message.clone())
-                .unwrap_or_else(|| "invalid".into())),
-        };
-        match outcome {
-            Ok(report) if report.trials.len() == metrics.len() => {
-                for (slot, trial) in metrics.iter_mut().zip(&report.trials) {
-                    slot.push(trial.metric);
-                }
-                used.push(pair);
+    let mut progress = |event: Progress<'_, PairResult>| match event {
+        Progress::Item { name, .. } => bar.set_message(name.to_string()),
+        Progress::Done { result, .. } => {
+            if let Err(reason) = &result.metrics {
+                bar.suspend(|| eprintln!("warning: skipped {}: {reason}", result.id));
             }
-            Ok(_) => unreachable!("the same pipeline gives the same trials"),
-            Err(reason) => {
-                skipped += 1;
-                bar.suspend(|| eprintln!("warning: skipped {}: {reason}", pair.id));
-            }
+            bar.inc(1);
         }
-        bar.inc(1);
-    }
+        Progress::Start { .. } => {}
+    };
+    let options = CalibrateOptions {
+        base: args.pipeline.options(None),
+        group_by: args.group_by.clone(),
+    };
+    let found = calibrate::run(
+        rt,
+        registry,
+        &args.pipeline.file,
+        &graph,
+        &pairs,
+        &options,
+        &mut progress,
+    );
     bar.finish_and_clear();
-    if used.is_empty() {
+    let found = match found {
+        Ok(found) => found,
+        Err(e) => return report::usage_error(&e),
+    };
+    if found.measured == 0 {
         eprintln!("error: no pair could be measured");
         return ExitCode::from(crate::EXIT_RUN_FAILED);
     }
 
-    let groups: Vec<String> = match &args.group_by {
-        Some(column) => {
-            let mut g: Vec<String> = used.iter().filter_map(|p| p.row.get(column).cloned()).collect();
-            g.sort();
-            g.dedup();
-            g
-        }
-        None => Vec::new(),
-    };
-    let mean_of = |value: usize, filter: &dyn Fn(&Pair) -> bool| -> (Option<f64>, usize) {
-        let vals: Vec<f64> = used
-            .iter()
-            .zip(&metrics[value])
-            .filter(|(p, _)| filter(p))
-            .filter_map(|(_, m)| *m)
-            .collect();
-        (
-            (!vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64),
-            vals.len(),
-        )
-    };
-    let overall: Vec<(Option<f64>, usize)> = (0..sweep.values.len()).map(|v| mean_of(v, &|_| true)).collect();
-    let better = |a: f64, b: f64| match sweep.goal {
-        Goal::Minimize => a < b,
-        Goal::Maximize => a > b,
-    };
-    let mut best: Option<usize> = None;
-    for (i, (m, _)) in overall.iter().enumerate() {
-        if let Some(m) = m {
-            if best.is_none_or(|b| better(*m, overall[b].0.unwrap_or(f64::NAN))) {
-                best = Some(i);
-            }
-        }
-    }
-
-    // Tables.
-    let group_column = args.group_by.clone().unwrap_or_default();
-    let mut csv = format!("{},mean {},images", sweep.column, sweep.metric_name);
-    let mut md = format!(
-        "| {} | mean {} (all, n = {}) |",
-        sweep.column,
-        sweep.metric_name,
-        used.len()
-    );
-    for g in &groups {
-        let n = used
-            .iter()
-            .filter(|p| p.row.get(&group_column) == Some(g))
-            .count();
-        let _ = write!(csv, ",mean {} ({group_column}={g})", sweep.metric_name);
-        let _ = write!(md, " {g} (n = {n}) |");
-    }
-    csv.push('\n');
-    md.push_str(&format!("\n|---|---|{}\n", "---|".repeat(groups.len())));
-    let fmt = |m: Option<f64>| m.map(|v| format!("{v:.4}")).unwrap_or_else(|| "—".into());
-    for (i, value) in sweep.values.iter().enumerate() {
-        let (m, n) = overall[i];
-        let _ = write!(
-            csv,
-            "{},{},{n}",
-            value_text(value),
-            m.map(|v| v.to_string()).unwrap_or_default()
-        );
-        let cell = |s: String| if Some(i) == best { format!("**{s}**") } else { s };
-        let _ = write!(md, "| {} | {} |", cell(value_text(value)), cell(fmt(m)));
-        for g in &groups {
-            let (gm, _) = mean_of(i, &|p: &Pair| p.row.get(&group_column) == Some(g));
-            let _ = write!(csv, ",{}", gm.map(|v| v.to_string()).unwrap_or_default());
-            let _ = write!(md, " {} |", fmt(gm));
-        }
-        csv.push('\n');
-        md.push('\n');
-    }
+    let md = mmpipe_report::calibration::markdown(&found);
     let out_dir = args
         .output_dir
         .clone()
@@ -341,7 +134,7 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
         return report::usage_error(&format!("cannot create {}: {e}", out_dir.display()));
     }
-    for (ext, text) in [("csv", &csv), ("md", &md)] {
+    for (ext, text) in [("csv", &mmpipe_report::calibration::csv(&found)), ("md", &md)] {
         let path = out_dir.join(format!("{}.{ext}", args.table));
         if let Err(e) = mmpipe_host::atomic::write_atomic(&path, text.as_bytes()) {
             eprintln!("error: cannot write {}: {e}", path.display());
@@ -350,18 +143,15 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
         eprintln!("wrote {}", report::display_path(&path));
     }
     print!("{md}");
-    println!("\n{} pairs measured, {skipped} skipped.", used.len());
-    if let Some(b) = best {
-        let node = &graph.nodes[sweep.node].id;
-        let value = value_text(&sweep.values[b]);
-        let set = if sweep.column == sweep.param {
-            format!("{node}.{}={value}", sweep.param)
-        } else {
-            format!("{node}.{}={{ {} = {value} }}", sweep.param, sweep.column)
+    println!("\n{} pairs measured, {} skipped.", found.measured, found.skipped);
+    if let (Some(value), Some(set)) = (found.best_value(), found.best_override()) {
+        let value = match value {
+            mmpipe_plugin_api::Value::Str(s) => s.clone(),
+            other => other.to_string(),
         };
         println!(
             "Best: {} = {value}. Apply it to new images with --set '{set}'.",
-            sweep.column
+            found.column
         );
     }
     ExitCode::SUCCESS

@@ -84,6 +84,9 @@ enum Command {
         /// Sequence mode: run the pipeline on each image of DIR in natural name order, one frame after another, and report frames per second (NAME=DIR when the pipeline has several inputs; repeatable).
         #[arg(long, value_name = "[NAME=]DIR")]
         frames: Vec<String>,
+        /// With --frames, also run the nodes marked `frames = false` (left out of frame runs by default).
+        #[arg(long, requires = "frames")]
+        frames_all: bool,
     },
     /// Check a pipeline without running any operator.
     Validate {
@@ -214,6 +217,7 @@ impl PipelineArgs {
             sets: self.sets.clone(),
             output_dir,
             inputs: self.inputs.clone(),
+            sequence: false,
         }
     }
 }
@@ -269,6 +273,7 @@ fn main() -> ExitCode {
             shard,
             json,
             frames,
+            frames_all,
         } => {
             let registry = load_registry(&cli.global);
             let declared = declared_inputs(&pipeline.file);
@@ -287,9 +292,11 @@ fn main() -> ExitCode {
                     Ok(rt) => rt,
                     Err(code) => return code,
                 };
+                let mut base = pipeline.options(output_dir.clone());
+                base.sequence = !*frames_all;
                 let request = frames::FramesRequest {
                     file: &pipeline.file,
-                    base: pipeline.options(output_dir.clone()),
+                    base,
                     frames,
                     declared: &declared,
                     output: output.as_deref(),
@@ -320,7 +327,7 @@ fn main() -> ExitCode {
                     .unwrap_or_else(|| "image".to_string());
                 let mut items = Vec::new();
                 for source in &sources {
-                    match batch::expand(source, &declared, &default_input) {
+                    match mmpipe_host::modes::batch::expand(source, &declared, &default_input) {
                         Ok(more) => items.extend(more),
                         Err(e) => return report::usage_error(&e),
                     }
@@ -330,12 +337,7 @@ fn main() -> ExitCode {
                         Ok(s) => s,
                         Err(e) => return report::usage_error(&e),
                     };
-                    items = items
-                        .into_iter()
-                        .enumerate()
-                        .filter(|(i, _)| i % n == k - 1)
-                        .map(|(_, it)| it)
-                        .collect();
+                    items = mmpipe_host::modes::batch::shard(items, k, n);
                 }
                 let rt = match runtime(&cli.global) {
                     Ok(rt) => rt,
@@ -362,6 +364,11 @@ fn main() -> ExitCode {
                 "{}",
                 mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
             );
+            if cli.global.verbose {
+                for note in &checked.notes {
+                    eprintln!("note: {note}");
+                }
+            }
             let Some(graph) = checked.graph else {
                 return report::invalid(&checked.problems);
             };
@@ -370,25 +377,25 @@ fn main() -> ExitCode {
                 Err(code) => return code,
             };
             handle_interrupts(&rt);
-            match rt.run(&graph) {
+            match mmpipe_report::run(&rt, &graph) {
                 Ok(out) => {
                     if *json {
-                        println!("{}", report::run_json(&out));
+                        println!("{}", mmpipe_report::output::json(&out));
                     } else if !cli.global.quiet {
                         if let Some(sweep) = &out.sweep {
-                            print!("{}", sweep.to_text());
+                            print!("{}", mmpipe_report::table::text(sweep));
                         }
                         for f in &out.files {
                             println!("wrote {}", report::display_path(f));
                         }
                     }
                     if *profile {
-                        eprint!("{}", report::profile_table(&out, rt.threads()));
+                        eprint!("{}", mmpipe_report::output::profile_table(&out, rt.threads()));
                     }
                     if cli.global.verbose {
                         eprintln!(
                             "{}",
-                            frames::pool_line(&mmpipe_host::BufferPool::global().stats())
+                            mmpipe_report::frames::pool_line(&mmpipe_host::BufferPool::global().stats())
                         );
                     }
                     ExitCode::SUCCESS

@@ -77,6 +77,20 @@ impl SValue {
         }
     }
 
+    /// The TOML type name with its article (`an integer`, `a string`), for
+    /// "found ..." in messages.
+    pub fn described(&self) -> &'static str {
+        match &self.kind {
+            SKind::Bool(_) => "a boolean",
+            SKind::Int(_) => "an integer",
+            SKind::Float(_) => "a float",
+            SKind::Str(_) => "a string",
+            SKind::Datetime(_) => "a datetime",
+            SKind::Array(_) => "an array",
+            SKind::Table(_) => "a table",
+        }
+    }
+
     /// The string, if it is one.
     pub fn as_str(&self) -> Option<&str> {
         match &self.kind {
@@ -250,6 +264,9 @@ pub struct NodeDecl {
     pub inputs: Vec<InputDecl>,
     /// Parameters as written.
     pub params: Vec<(SKey, SValue)>,
+    /// `frames = false`: the node is left out of runs over a sequence of
+    /// frames (`--frames`), with the nodes that need it.
+    pub frames: Option<(bool, Span)>,
 }
 
 /// A `[sweep]` table as written.
@@ -289,15 +306,15 @@ pub struct Document {
 }
 
 /// Keys of a node table that are not parameters.
-pub const RESERVED_NODE_KEYS: [&str; 3] = ["op", "plugin", "inputs"];
+pub const RESERVED_NODE_KEYS: [&str; 4] = ["op", "plugin", "inputs", "frames"];
 
 fn parse_output_ref(value: &SValue, problems: &mut Vec<Problem>) -> Option<OutputRef> {
     let Some(text) = value.as_str() else {
         problems.push(Problem::error(
             Code::BadInput,
             format!(
-                "an input is written as \"node\" or \"node.port\", found a {}",
-                value.type_name()
+                "an input is written as \"node\" or \"node.port\", found {}",
+                value.described()
             ),
             value.span,
             "expected a string",
@@ -330,7 +347,7 @@ fn expect_string(value: &SValue, what: &str, problems: &mut Vec<Problem>) -> Opt
         None => {
             problems.push(Problem::error(
                 Code::WrongType,
-                format!("{what} must be a string, found a {}", value.type_name()),
+                format!("{what} must be a string, found {}", value.described()),
                 value.span,
                 "expected a string",
             ));
@@ -343,11 +360,7 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
     let Some(entries) = value.as_table() else {
         problems.push(Problem::error(
             Code::WrongType,
-            format!(
-                "node `{}` must be a table, found a {}",
-                id.name,
-                value.type_name()
-            ),
+            format!("node `{}` must be a table, found {}", id.name, value.described()),
             value.span,
             "expected a table",
         ));
@@ -360,6 +373,7 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
         plugin: None,
         inputs: Vec::new(),
         params: Vec::new(),
+        frames: None,
     };
     let mut op_written = false;
     for (key, v) in entries {
@@ -369,6 +383,15 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
                 node.op = expect_string(v, "`op`", problems);
             }
             "plugin" => node.plugin = expect_string(v, "`plugin`", problems),
+            "frames" => match v.kind {
+                SKind::Bool(b) => node.frames = Some((b, v.span)),
+                _ => problems.push(Problem::error(
+                    Code::WrongType,
+                    format!("`frames` must be true or false, found {}", v.described()),
+                    v.span,
+                    "expected a boolean",
+                )),
+            },
             "inputs" => match &v.kind {
                 SKind::Str(_) => {
                     if let Some(from) = parse_output_ref(v, problems) {
@@ -403,7 +426,7 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
                 }
                 _ => problems.push(Problem::error(
                     Code::WrongType,
-                    format!("`inputs` must be a table of ports, found a {}", v.type_name()),
+                    format!("`inputs` must be a table of ports, found {}", v.described()),
                     v.span,
                     "expected e.g. { image = \"blur\" }",
                 )),

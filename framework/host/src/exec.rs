@@ -17,16 +17,20 @@
 //! written atomically, so nothing is ever half-written.
 //!
 //! This module is the scheduler only: one node's operator call, with
-//! everything the host checks and provides around it, is `call`'s.
+//! everything the host checks and provides around it, is `call`'s; what a
+//! whole run or a sweep is made of (`Runtime::run`) is the `run` and
+//! `sweep` modules', which sit above the scheduler and drive it part by
+//! part.
 
 use crate::call::call_operator;
 use crate::data::Data;
-use crate::graph::{Graph, Node, Plan};
+use crate::graph::{Graph, Node};
+pub use crate::outcome::{NodeTiming, RunOutput};
 use mmpipe_plugin_api::{ErrorKind, OpError, Value};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// Default limit on the pixels of one image (decoded or allocated): 2^28,
 /// a 16384 × 16384 image.
@@ -87,39 +91,6 @@ impl RunError {
     }
 }
 
-/// Per-node timing, for `--profile`.
-#[derive(Debug, Clone)]
-pub struct NodeTiming {
-    /// Node id.
-    pub node: String,
-    /// Operator name.
-    pub op: String,
-    /// Wall time of the operator call.
-    pub wall: Duration,
-    /// Worker thread that ran it.
-    pub thread: Option<usize>,
-    /// Bytes of the images it produced.
-    pub output_bytes: usize,
-}
-
-/// The outcome of a successful run.
-#[derive(Debug, Clone)]
-pub struct RunOutput {
-    /// Outputs nobody reads (the pipeline's results), as
-    /// `(node id, port name, value)`, in node order.
-    pub results: Vec<(String, String, Data)>,
-    /// Files written, in the order written.
-    pub files: Vec<PathBuf>,
-    /// One entry per node, in execution order.
-    pub timings: Vec<NodeTiming>,
-    /// Wall time of the whole run.
-    pub total: Duration,
-    /// Largest number of image bytes alive at once.
-    pub peak_image_bytes: usize,
-    /// The trials of the pipeline's sweep, if it has one.
-    pub sweep: Option<crate::sweep::SweepReport>,
-}
-
 /// The thread pool and limits every run of the process shares.
 #[derive(Debug)]
 pub struct Runtime {
@@ -170,26 +141,6 @@ impl Runtime {
     /// and loops inside them share the one pool).
     pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
         self.pool.install(f)
-    }
-
-    /// Runs a validated graph (with its sweep, if it has one).
-    pub fn run(&self, graph: &Graph) -> Result<RunOutput, Vec<RunError>> {
-        let start = Instant::now();
-        Plan::new(graph).map_err(|_| vec![RunError::Cycle])?;
-        for dir in graph.output_folders() {
-            std::fs::create_dir_all(&dir).map_err(|e| {
-                vec![RunError::OutputFolder {
-                    path: dir.clone(),
-                    reason: e.to_string(),
-                }]
-            })?;
-        }
-        if let Some(sweep) = &graph.sweep {
-            return crate::sweep::run(self, graph, sweep, start);
-        }
-        let job = Job::all(graph);
-        let part = self.run_part(graph, &job)?;
-        Ok(part.into_output(graph, start))
     }
 
     /// Runs the active nodes of `job`; inactive producers must be prefilled.

@@ -11,196 +11,43 @@
 //!
 //! Only the best trial's outputs are kept between trials (a streaming
 //! argmin), so memory does not grow with the number of trials. Every trial
-//! is reported in a table, printed and written as CSV and Markdown, with
-//! any extra `columns` the sweep asks for (scalars, or fields of table and
-//! path outputs such as a planner's `status` and `length`).
+//! is reported in a [`SweepReport`], with any extra `columns` the sweep asks
+//! for (scalars, or fields of table and path outputs such as a planner's
+//! `status` and `length`). The report is data: between parts 2 and 3 it
+//! goes to the caller's [`SweepSink`], which may write it (as tables and
+//! charts, in `mmpipe-report`) or not; the host itself writes only what
+//! operators write.
 //!
 //! With `keep = "all"` part 3 disappears: every trial runs its writers too,
 //! with `{value}` in their paths replaced by the trial's value, so that a
 //! sweep can leave one picture per trial (the paper's Fig. 5).
 
-use crate::atomic::write_atomic;
 use crate::data::Data;
-use crate::exec::{Job, NodeTiming, PartOutput, RunError, RunOutput, Runtime};
+use crate::exec::{Job, PartOutput, RunError, Runtime};
 use crate::graph::{Goal, Graph, Sweep};
+use crate::outcome::{NodeTiming, RunOutput};
+pub use crate::outcome::{SweepReport, Trial};
 use mmpipe_plugin_api::Value;
-use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-/// One trial of a sweep.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trial {
-    /// The swept value.
-    pub value: Value,
-    /// The metric, when the trial succeeded.
-    pub metric: Option<f64>,
-    /// Wall time of the trial.
-    pub wall: Duration,
-    /// Why the trial failed.
-    pub error: Option<String>,
-    /// The extra columns' values ([`SweepReport::columns`]), when known.
-    pub columns: Vec<Option<Value>>,
+/// Receives a sweep's report once its trials are done, before the writers
+/// run on the best trial, and returns the files it wrote, which the run
+/// lists among its own.
+///
+/// This is how a sweep's tables and charts get onto disk without the host
+/// knowing their formats: `mmpipe-report`'s `SweepFiles` writes them beside
+/// the pipeline's outputs. It is called whatever the outcome of the trials
+/// (even when none succeeded), so failures are documented too; an error
+/// stops the run before the writers. `()` keeps the report in memory only.
+pub trait SweepSink: Sync {
+    /// Takes the finished trials of `graph`'s sweep.
+    fn trials_done(&self, graph: &Graph, report: &SweepReport) -> Result<Vec<PathBuf>, RunError>;
 }
 
-/// Every trial of a sweep and the one chosen.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SweepReport {
-    /// Column name of the swept value.
-    pub column: String,
-    /// Name of the metric (`node.port`).
-    pub metric: String,
-    /// Minimize or maximize.
-    pub goal: Goal,
-    /// Names of the extra columns (`node.port` or `node.port.field`).
-    pub columns: Vec<String>,
-    /// Trials in sweep order.
-    pub trials: Vec<Trial>,
-    /// Index of the best trial.
-    pub best: Option<usize>,
-}
-
-impl SweepReport {
-    /// The metric as printed in tables: enough digits to compare trials.
-    fn metric_text(m: Option<f64>) -> String {
-        match m {
-            Some(v) => format!("{v:.6}"),
-            None => "failed".to_string(),
-        }
-    }
-
-    /// The extra columns of one trial as text (empty when unknown).
-    fn column_texts(&self, t: &Trial) -> Vec<String> {
-        (0..self.columns.len())
-            .map(|c| match t.columns.get(c).cloned().flatten() {
-                Some(Value::Float(x)) => format!("{x:.6}"),
-                Some(v) => Self::value_text(&v),
-                None => String::new(),
-            })
-            .collect()
-    }
-
-    fn value_text(v: &Value) -> String {
-        match v {
-            Value::Str(s) => s.clone(),
-            other => other.to_string(),
-        }
-    }
-
-    /// The trials as CSV: value, metric, best (1 for the chosen trial).
-    pub fn to_csv(&self) -> String {
-        let quote = |value: String| {
-            if value.contains([',', '"', '\n']) {
-                format!("\"{}\"", value.replace('"', "\"\""))
-            } else {
-                value
-            }
-        };
-        let mut s = format!("{},{},best", self.column, self.metric);
-        for c in &self.columns {
-            let _ = write!(s, ",{}", quote(c.clone()));
-        }
-        s.push('\n');
-        for (i, t) in self.trials.iter().enumerate() {
-            let value = quote(Self::value_text(&t.value));
-            let metric = t.metric.map(|m| format!("{m}")).unwrap_or_default();
-            let _ = write!(s, "{value},{metric},{}", u8::from(Some(i) == self.best));
-            for c in self.column_texts(t) {
-                let _ = write!(s, ",{}", quote(c));
-            }
-            s.push('\n');
-        }
-        s
-    }
-
-    /// The trials as a Markdown table, the chosen one in bold.
-    pub fn to_markdown(&self) -> String {
-        let goal = match self.goal {
-            Goal::Minimize => "lowest",
-            Goal::Maximize => "highest",
-        };
-        let mut s = format!("| {} | {} |", self.column, self.metric);
-        for c in &self.columns {
-            let _ = write!(s, " {c} |");
-        }
-        s.push_str("\n|---|---|");
-        s.push_str(&"---|".repeat(self.columns.len()));
-        s.push('\n');
-        for (i, t) in self.trials.iter().enumerate() {
-            let mut cells = vec![Self::value_text(&t.value), Self::metric_text(t.metric)];
-            cells.extend(self.column_texts(t));
-            let bold = Some(i) == self.best;
-            s.push('|');
-            for c in cells {
-                let c = c.replace('|', "\\|");
-                if bold {
-                    let _ = write!(s, " **{c}** |");
-                } else {
-                    let _ = write!(s, " {c} |");
-                }
-            }
-            s.push('\n');
-        }
-        match self.best {
-            Some(b) => {
-                let _ = write!(
-                    s,
-                    "\nChosen: {} = {} ({goal} {}).\n",
-                    self.column,
-                    Self::value_text(&self.trials[b].value),
-                    self.metric
-                );
-            }
-            None => s.push_str("\nNo trial succeeded.\n"),
-        }
-        s
-    }
-
-    /// A plain-text table for the terminal, with trial wall times.
-    pub fn to_text(&self) -> String {
-        let width = self
-            .trials
-            .iter()
-            .map(|t| Self::value_text(&t.value).len())
-            .max()
-            .unwrap_or(0)
-            .max(self.column.len());
-        let widths: Vec<usize> = self
-            .columns
-            .iter()
-            .enumerate()
-            .map(|(c, name)| {
-                self.trials
-                    .iter()
-                    .map(|t| self.column_texts(t)[c].len())
-                    .max()
-                    .unwrap_or(0)
-                    .max(name.len())
-            })
-            .collect();
-        let mut s = format!("{:<width$}  {:>12}  {:>9}", self.column, self.metric, "wall ms");
-        for (name, w) in self.columns.iter().zip(&widths) {
-            let _ = write!(s, "  {name:>w$}");
-        }
-        s.push('\n');
-        for (i, t) in self.trials.iter().enumerate() {
-            let mark = if Some(i) == self.best { "  <- best" } else { "" };
-            let _ = write!(
-                s,
-                "{:<width$}  {:>12}  {:>9.1}",
-                Self::value_text(&t.value),
-                Self::metric_text(t.metric),
-                t.wall.as_secs_f64() * 1e3
-            );
-            for (text, w) in self.column_texts(t).iter().zip(&widths) {
-                let _ = write!(s, "  {text:>w$}");
-            }
-            let _ = writeln!(s, "{mark}");
-            if let Some(e) = &t.error {
-                let _ = writeln!(s, "{:<width$}  {e}", "");
-            }
-        }
-        s
+impl SweepSink for () {
+    fn trials_done(&self, _: &Graph, _: &SweepReport) -> Result<Vec<PathBuf>, RunError> {
+        Ok(Vec::new())
     }
 }
 
@@ -294,30 +141,34 @@ fn merge(into: &mut [Vec<Option<Data>>], from: Vec<Vec<Option<Data>>>, only: &[b
     }
 }
 
-/// Runs a graph with its sweep (see the module docs).
+/// Runs a graph with its sweep (see the module docs), handing the report
+/// to `sink` between the trials and the writers.
 pub(crate) fn run(
     rt: &Runtime,
     graph: &Graph,
     sweep: &Sweep,
     start: Instant,
+    sink: &dyn SweepSink,
 ) -> Result<RunOutput, Vec<RunError>> {
-    run_with(rt, graph, sweep, start, true)
+    run_with(rt, graph, sweep, start, Some(sink))
 }
 
 /// Runs only the trials of a graph's sweep (parts 1 and 2): nothing is
 /// written. This is what calibration over a data set needs.
 pub fn measure(rt: &Runtime, graph: &Graph) -> Result<SweepReport, Vec<RunError>> {
     let sweep = graph.sweep.as_ref().ok_or_else(Vec::new)?;
-    run_with(rt, graph, sweep, Instant::now(), false).map(|out| out.sweep.expect("a sweep report"))
+    run_with(rt, graph, sweep, Instant::now(), None).map(|out| out.sweep.expect("a sweep report"))
 }
 
+/// Runs the sweep; without a sink (measuring), no writer runs.
 fn run_with(
     rt: &Runtime,
     graph: &Graph,
     sweep: &Sweep,
     start: Instant,
-    write: bool,
+    sink: Option<&dyn SweepSink>,
 ) -> Result<RunOutput, Vec<RunError>> {
+    let write = sink.is_some();
     let n = graph.nodes.len();
     let downstream = graph.descendants(sweep.node);
     let writers = graph.writers();
@@ -445,7 +296,7 @@ fn run_with(
         trials,
         best: best.as_ref().map(|(i, _, _)| *i),
     };
-    if !write {
+    let Some(sink) = sink else {
         let mut out = PartOutput {
             values: job.prefilled,
             files,
@@ -456,20 +307,10 @@ fn run_with(
         out.results.clear();
         out.sweep = Some(report);
         return Ok(out);
-    }
-    // The trials table is written whatever the outcome, so failures are
+    };
+    // The sink sees the trials whatever their outcome, so failures are
     // documented too.
-    for (ext, text) in [("csv", report.to_csv()), ("md", report.to_markdown())] {
-        let path = graph.output_dir.join(format!("{}.{ext}", sweep.table));
-        write_atomic(&path, text.as_bytes()).map_err(|e| {
-            vec![RunError::OutputFolder {
-                path: path.clone(),
-                reason: e.to_string(),
-            }]
-        })?;
-        files.push(path);
-    }
-    files.extend(crate::plot::write_charts(graph, sweep, &report)?);
+    files.extend(sink.trials_done(graph, &report).map_err(|e| vec![e])?);
     let Some((_, _, best_values)) = best else {
         return Err(first_errors.unwrap_or_default());
     };

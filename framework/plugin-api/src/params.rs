@@ -245,7 +245,8 @@ impl From<ParamError> for crate::OpError {
     }
 }
 
-fn article(word: &str) -> &'static str {
+/// `a` or `an` before `word`.
+pub(crate) fn article(word: &str) -> &'static str {
     match word.as_bytes().first() {
         Some(b'a' | b'e' | b'i' | b'o' | b'u') => "an",
         _ => "a",

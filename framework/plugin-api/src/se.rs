@@ -93,7 +93,8 @@ impl std::fmt::Display for SeError {
             }
             SeError::WrongType(found) => write!(
                 f,
-                "expected a string such as \"square:3\" or a 0/1 matrix, found a {found}"
+                "expected a string such as \"square:3\" or a 0/1 matrix, found {} {found}",
+                crate::params::article(found)
             ),
         }
     }

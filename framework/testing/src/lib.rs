@@ -20,8 +20,9 @@
 //! bytes, and Markdown tables are also shown verbatim.
 //!
 //! The pipeline is validated and run in-process through the host library,
-//! as `mmpipe run` does but without needing a built `mmpipe` binary, with
-//! every output redirected into a temporary folder. Invalid pipelines fail
+//! as `mmpipe run` does but without needing a built `mmpipe` binary (a
+//! sweep's tables and charts written by `mmpipe-report`, as the command
+//! writes them), with every output redirected into a temporary folder. Invalid pipelines fail
 //! the test with the same rendered diagnostics the command prints.
 //!
 //! ## Where the plugins come from
@@ -223,6 +224,7 @@ impl Pipeline {
             sets: self.sets.clone(),
             output_dir: Some(out.path.clone()),
             inputs: self.inputs.clone(),
+            sequence: false,
         };
         let checked = load_file(&file, &options, registry);
         let rendered = render(&checked.problems, &checked.sources, false);
@@ -233,7 +235,9 @@ impl Pipeline {
             eprint!("{rendered}");
         }
         let runtime = Runtime::new(None).unwrap_or_else(|e| panic!("{e}"));
-        let run = runtime.run(&graph).unwrap_or_else(|errors| {
+        // As `mmpipe run` does: a sweep's tables and charts are among the
+        // files the run writes.
+        let run = mmpipe_report::run(&runtime, &graph).unwrap_or_else(|errors| {
             let list: Vec<String> = errors.iter().map(|e| format!("  {e}")).collect();
             panic!("{} failed:\n{}", self.path, list.join("\n"))
         });

@@ -135,67 +135,368 @@ impl Operator for RenderPath {
     }
 }
 
-/// Renders the land map as an isometric height field (see the module
-/// docs) into an `out_w × out_h` image.
-pub fn draw_3d(land: &ImageView<'_, u8>, scale: f64, out_w: usize, out_h: usize) -> Image<u8> {
-    let mut out = Image::new(out_w, out_h);
-    let (w, h) = (land.width(), land.height());
-    if w == 0 || h == 0 || out_w == 0 || out_h == 0 {
-        return out;
+/// The isometric projection of a land map into an `out_w × out_h` image:
+/// where each cell's top face and column front land on screen.
+struct Projection<'a> {
+    land: &'a ImageView<'a, u8>,
+    scale: f64,
+    cos: f64,
+    sin: f64,
+    k: f64,
+    ox: f64,
+    oy: f64,
+    cell_w: i64,
+    cell_h: i64,
+}
+
+/// What one cell paints in each of its `cell_w` screen columns: its top
+/// face over rows `top.0..top.1` in grey `top.2`, and the front of its
+/// column below that, when it has one.
+struct Cell {
+    top: (i64, i64, u8),
+    side: Option<(i64, i64, u8)>,
+}
+
+impl<'a> Projection<'a> {
+    fn new(land: &'a ImageView<'a, u8>, scale: f64, out_w: usize, out_h: usize) -> Self {
+        let (w, h) = (land.width(), land.height());
+        let (cos, sin) = (30f64.to_radians().cos(), 0.5);
+        let top = 255.0 * scale;
+        let (umin, umax) = (-((h - 1) as f64) * cos, (w - 1) as f64 * cos);
+        let (vmin, vmax) = (-top, (w + h - 2) as f64 * sin);
+        let margin = 4.0f64.min(out_w as f64 / 8.0).min(out_h as f64 / 8.0);
+        let k = ((out_w as f64 - 2.0 * margin) / (umax - umin + 2.0 * cos))
+            .min((out_h as f64 - 2.0 * margin) / (vmax - vmin + 1.0))
+            .max(1e-6);
+        Projection {
+            land,
+            scale,
+            cos,
+            sin,
+            k,
+            ox: margin - (umin - cos) * k,
+            oy: margin - vmin * k,
+            cell_w: (2.0 * cos * k).ceil().max(1.0) as i64,
+            cell_h: k.ceil().max(1.0) as i64,
+        }
     }
-    let (cos, sin) = (30f64.to_radians().cos(), 0.5);
-    let top = 255.0 * scale;
-    let (umin, umax) = (-((h - 1) as f64) * cos, (w - 1) as f64 * cos);
-    let (vmin, vmax) = (-top, (w + h - 2) as f64 * sin);
-    let margin = 4.0f64.min(out_w as f64 / 8.0).min(out_h as f64 / 8.0);
-    let k = ((out_w as f64 - 2.0 * margin) / (umax - umin + 2.0 * cos))
-        .min((out_h as f64 - 2.0 * margin) / (vmax - vmin + 1.0))
-        .max(1e-6);
-    let ox = margin - (umin - cos) * k;
-    let oy = margin - vmin * k;
-    let cell_w = (2.0 * cos * k).ceil().max(1.0) as i64;
-    let cell_h = k.ceil().max(1.0) as i64;
-    let at = |x: usize, y: usize| f64::from(land.get(x.min(w - 1), y.min(h - 1)));
-    let px = out.pixels_mut();
-    let mut fill = |x0: i64, x1: i64, y0: i64, y1: i64, v: u8| {
-        for y in y0.max(0)..y1.min(out_h as i64) {
-            for x in x0.max(0)..x1.min(out_w as i64) {
-                px[y as usize * out_w + x as usize] = v;
+
+    #[cfg(test)]
+    fn at(&self, x: usize, y: usize) -> f64 {
+        let (w, h) = (self.land.width(), self.land.height());
+        f64::from(self.land.get(x.min(w - 1), y.min(h - 1)))
+    }
+
+    /// One cell's left screen column and what it paints, computed on its
+    /// own (the reference for [`Projection::table`]).
+    #[cfg(test)]
+    fn cell(&self, x: usize, y: usize) -> (i64, Cell) {
+        let l = self.at(x, y);
+        // Light from the north-west: brighter where the surface rises
+        // towards the viewer.
+        let slope = (self.at(x.saturating_sub(1), y) - self.at(x + 1, y) + self.at(x, y.saturating_sub(1))
+            - self.at(x, y + 1))
+            * self.scale;
+        let shade = if l == 0.0 {
+            40.0
+        } else {
+            (70.0 + 185.0 * l / 255.0 - 6.0 * slope).clamp(50.0, 255.0)
+        };
+        let u = (x as f64 - y as f64) * self.cos;
+        let v_ground = (x + y) as f64 * self.sin;
+        let sx = (self.ox + u * self.k - self.cell_w as f64 / 2.0).round() as i64;
+        let sy_top = (self.oy + (v_ground - l * self.scale) * self.k).round() as i64;
+        let sy_ground = (self.oy + v_ground * self.k).round() as i64;
+        let cell = Cell {
+            top: (sy_top, sy_top + self.cell_h, shade as u8),
+            side: (sy_ground > sy_top).then(|| {
+                (
+                    sy_top + self.cell_h,
+                    sy_ground + self.cell_h,
+                    (shade * 0.55) as u8,
+                )
+            }),
+        };
+        (sx, cell)
+    }
+
+    /// Every cell's greys and top row (what [`Projection::cell`] computes
+    /// for one cell, with the same arithmetic), stored diagonal by diagonal
+    /// (`x − y` constant), the order [`draw_3d`] reads them in; with each
+    /// diagonal's left column and each anti-diagonal's ground row, which
+    /// depend on `x − y` and `x + y` alone.
+    fn table(
+        &self,
+        par: &(impl mmpipe_plugin_api::parallel::Parallel + ?Sized),
+    ) -> Result<CellTable, OpError> {
+        let (w, h) = (self.land.width(), self.land.height());
+        let diagonals = w + h - 1;
+        // x − y = d − (h − 1): x from max(0, e) to min(w − 1, h − 1 + e).
+        let e_of = |d: usize| d as i64 - (h as i64 - 1);
+        let first: Vec<usize> = (0..diagonals).map(|d| e_of(d).max(0) as usize).collect();
+        let mut start = Vec::with_capacity(diagonals + 1);
+        let mut total = 0;
+        for (d, &x0) in first.iter().enumerate() {
+            start.push(total);
+            let last = (h as i64 - 1 + e_of(d)).min(w as i64 - 1) as usize;
+            total += last + 1 - x0;
+        }
+        start.push(total);
+        let at = |x: usize, y: usize| f64::from(self.land.row(y)[x]);
+        let mut cells = vec![
+            Packed {
+                top: 0,
+                face: 0,
+                side: 0
+            };
+            total
+        ];
+        mmpipe_plugin_api::parallel::for_each_chunk(par, &mut cells, TABLE_CHUNK, |chunk, out| {
+            let mut d = start.partition_point(|&s| s <= chunk * TABLE_CHUNK) - 1;
+            for (i, cell) in (chunk * TABLE_CHUNK..).zip(out.iter_mut()) {
+                while i >= start[d + 1] {
+                    d += 1;
+                }
+                let e = e_of(d);
+                let x = first[d] + (i - start[d]);
+                let y = (x as i64 - e) as usize;
+                let l = at(x, y);
+                let slope = (at(x.saturating_sub(1), y) - at((x + 1).min(w - 1), y)
+                    + at(x, y.saturating_sub(1))
+                    - at(x, (y + 1).min(h - 1)))
+                    * self.scale;
+                let shade = if l == 0.0 {
+                    40.0
+                } else {
+                    (70.0 + 185.0 * l / 255.0 - 6.0 * slope).clamp(50.0, 255.0)
+                };
+                let v_ground = (x + y) as f64 * self.sin;
+                *cell = Packed {
+                    top: round_i64(self.oy + (v_ground - l * self.scale) * self.k),
+                    face: shade as u8,
+                    side: (shade * 0.55) as u8,
+                };
             }
+        })?;
+        let sx = (0..diagonals)
+            .map(|d| {
+                let u = (d as f64 - (h - 1) as f64) * self.cos;
+                (self.ox + u * self.k - self.cell_w as f64 / 2.0).round() as i64
+            })
+            .collect();
+        let ground = (0..diagonals)
+            .map(|s| (self.oy + s as f64 * self.sin * self.k).round() as i64)
+            .collect();
+        Ok(CellTable {
+            first,
+            start,
+            cells,
+            sx,
+            ground,
+        })
+    }
+
+    /// The cells in painting order, back to front: anti-diagonals
+    /// `x + y = s` from the far corner, `x` ascending within each.
+    #[cfg(test)]
+    fn back_to_front(&self) -> impl Iterator<Item = (usize, usize)> {
+        let (w, h) = (self.land.width(), self.land.height());
+        (0..(w + h - 1)).flat_map(move |s| (s.saturating_sub(h - 1)..=s.min(w - 1)).map(move |x| (x, s - x)))
+    }
+}
+
+/// `x.round() as i64` (half away from zero), without the library call
+/// `f64::round` compiles to: exact for `|x| < 2^52` — truncate, then step
+/// away from zero when the dropped fraction is at least a half (the
+/// fraction `x − trunc(x)` is exact) — which every screen coordinate is.
+#[inline]
+fn round_i64(x: f64) -> i64 {
+    let t = x as i64;
+    let f = x - t as f64;
+    if f >= 0.5 {
+        t + 1
+    } else if f <= -0.5 {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// One cell of [`CellTable`]: its top row and the greys of its face and
+/// of its column's front.
+#[derive(Clone, Copy)]
+struct Packed {
+    top: i64,
+    face: u8,
+    side: u8,
+}
+
+/// [`Projection::table`]: the cells of diagonal `d` (`x − y = d − h + 1`)
+/// are `cells[start[d]..start[d + 1]]`, from `x = first[d]` on; `sx[d]` is
+/// the diagonal's left column, `ground[s]` the ground row of anti-diagonal
+/// `x + y = s`.
+struct CellTable {
+    first: Vec<usize>,
+    start: Vec<usize>,
+    cells: Vec<Packed>,
+    sx: Vec<i64>,
+    ground: Vec<i64>,
+}
+
+impl CellTable {
+    /// The cell of diagonal `d` at column `x`, if the diagonal has one there.
+    fn cell(&self, d: usize, x: i64, s: usize, cell_h: i64) -> Option<Cell> {
+        let i = self.start[d] + usize::try_from(x).ok()?.checked_sub(self.first[d])?;
+        if i >= self.start[d + 1] {
+            return None;
+        }
+        let Packed { top, face, side } = self.cells[i];
+        let ground = self.ground[s];
+        Some(Cell {
+            top: (top, top + cell_h, face),
+            side: (ground > top).then_some((top + cell_h, ground + cell_h, side)),
+        })
+    }
+}
+
+/// Cells per task of [`Projection::table`].
+const TABLE_CHUNK: usize = 8192;
+
+/// Screen columns per task of [`draw_3d`].
+const STRIPE: usize = 32;
+
+/// Renders the land map as an isometric height field (see the module
+/// docs) into an `out_w × out_h` image, on `par`.
+///
+/// The picture is the painter's algorithm's — every cell painted back to
+/// front, nearer ones over farther ones (see `draw_3d_painter` in the
+/// tests, which this equals pixel for pixel) — computed column by column,
+/// front to back: a screen column is crossed only by the cells of the few
+/// diagonals `x − y` whose faces are drawn there, taken nearest first; the
+/// column remembers which rows a nearer cell has painted, and a cell fills
+/// only the rows still free. So every output pixel is written once, instead
+/// of once per column front that covers it (tens of times at the default
+/// size, where most fronts are hidden), and columns are independent, so
+/// bands of them run in parallel.
+pub fn draw_3d(
+    par: &(impl mmpipe_plugin_api::parallel::Parallel + ?Sized),
+    land: &ImageView<'_, u8>,
+    scale: f64,
+    out_w: usize,
+    out_h: usize,
+) -> Result<Image<u8>, OpError> {
+    if land.width() == 0 || land.height() == 0 || out_w == 0 || out_h == 0 {
+        return Ok(Image::new(out_w, out_h));
+    }
+    let view = Projection::new(land, scale, out_w, out_h);
+    let table = view.table(par)?;
+    let (w, h) = (land.width() as i64, land.height() as i64);
+    // Screen columns, each contiguous, later turned into rows.
+    let mut columns = vec![0u8; out_w * out_h];
+    mmpipe_plugin_api::parallel::for_each_chunk(par, &mut columns, STRIPE * out_h, |stripe, pixels| {
+        let mut runs: Vec<(i64, i64)> = Vec::new();
+        for (c, column) in pixels.chunks_mut(out_h).enumerate() {
+            let x_screen = (stripe * STRIPE + c) as i64;
+            // The diagonals whose cells are drawn in this column (their
+            // left columns rise with the diagonal).
+            let lo = table.sx.partition_point(|&sx| sx + view.cell_w <= x_screen);
+            let hi = table.sx.partition_point(|&sx| sx <= x_screen);
+            if lo >= hi {
+                continue;
+            }
+            runs.clear();
+            // Nearest first: anti-diagonals `s = x + y` from the front, and
+            // within one the larger x (painted later) first. On
+            // anti-diagonal `s` only the diagonals whose `x − y` has the
+            // parity of `s` hold a cell, every other one.
+            let e_of = |d: usize| d as i64 - (h - 1);
+            for s in (0..(w + h - 1)).rev() {
+                let top = (hi - 1) as i64;
+                let first = top - (e_of(hi - 1) - s).rem_euclid(2);
+                let mut d = first;
+                while d >= lo as i64 {
+                    let e = e_of(d as usize);
+                    if let Some(cell) = table.cell(d as usize, (s + e) / 2, s as usize, view.cell_h) {
+                        if let Some(side) = cell.side {
+                            paint_free(column, &mut runs, side);
+                        }
+                        paint_free(column, &mut runs, cell.top);
+                    }
+                    d -= 2;
+                }
+            }
+        }
+    })?;
+    let mut rows = vec![0u8; out_w * out_h];
+    for (x, column) in columns.chunks_exact(out_h).enumerate() {
+        for (y, &v) in column.iter().enumerate() {
+            rows[y * out_w + x] = v;
+        }
+    }
+    Ok(Image::from_vec(out_w, out_h, rows))
+}
+
+/// Paints the rows `y0..y1` of a screen column in grey `v` where no nearer
+/// cell has painted yet; `runs` are the rows painted so far, as disjoint
+/// sorted runs.
+#[inline]
+fn paint_free(column: &mut [u8], runs: &mut Vec<(i64, i64)>, (y0, y1, v): (i64, i64, u8)) {
+    let (y0, y1) = (y0.max(0), y1.min(column.len() as i64));
+    if y0 >= y1 {
+        return;
+    }
+    // The common case: the painted rows are one run, which the new rows
+    // fall inside (a hidden front) or touch (the run grows).
+    if let [(a, b)] = runs[..] {
+        if y0 >= a && y1 <= b {
+            return;
+        }
+        if y1 >= a && y0 <= b {
+            if y0 < a {
+                column[y0 as usize..a.min(y1) as usize].fill(v);
+            }
+            if y1 > b {
+                column[b.max(y0) as usize..y1 as usize].fill(v);
+            }
+            runs[0] = (a.min(y0), b.max(y1));
+            return;
+        }
+    }
+    paint_gaps(column, runs, y0, y1, v);
+}
+
+/// [`paint_free`] for any runs: fills the gaps of `y0..y1` between them and
+/// merges `y0..y1` in.
+#[inline(never)]
+fn paint_gaps(column: &mut [u8], runs: &mut Vec<(i64, i64)>, y0: i64, y1: i64, v: u8) {
+    let mut fill = |from: i64, to: i64| {
+        if from < to {
+            column[from as usize..to as usize].fill(v);
         }
     };
-    for s in 0..(w + h - 1) {
-        for x in s.saturating_sub(h - 1)..=s.min(w - 1) {
-            let y = s - x;
-            let l = at(x, y);
-            // Light from the north-west: brighter where the surface rises
-            // towards the viewer.
-            let slope = (at(x.saturating_sub(1), y) - at(x + 1, y) + at(x, y.saturating_sub(1))
-                - at(x, y + 1))
-                * scale;
-            let shade = if l == 0.0 {
-                40.0
-            } else {
-                (70.0 + 185.0 * l / 255.0 - 6.0 * slope).clamp(50.0, 255.0)
-            };
-            let u = (x as f64 - y as f64) * cos;
-            let v_ground = (x + y) as f64 * sin;
-            let sx = (ox + u * k - cell_w as f64 / 2.0).round() as i64;
-            let sy_top = (oy + (v_ground - l * scale) * k).round() as i64;
-            let sy_ground = (oy + v_ground * k).round() as i64;
-            fill(sx, sx + cell_w, sy_top, sy_top + cell_h, shade as u8);
-            if sy_ground > sy_top {
-                fill(
-                    sx,
-                    sx + cell_w,
-                    sy_top + cell_h,
-                    sy_ground + cell_h,
-                    (shade * 0.55) as u8,
-                );
-            }
+    let mut y = y0;
+    for &(a, b) in runs.iter() {
+        if b <= y {
+            continue;
+        }
+        if a >= y1 {
+            break;
+        }
+        fill(y, a.min(y1));
+        y = y.max(b);
+        if y >= y1 {
+            break;
         }
     }
-    out
+    fill(y, y1);
+    let first = runs.partition_point(|&(_, b)| b < y0);
+    let last = runs.partition_point(|&(a, _)| a <= y1);
+    let merged = if first < last {
+        (runs[first].0.min(y0), runs[last - 1].1.max(y1))
+    } else {
+        (y0, y1)
+    };
+    runs.splice(first..last, std::iter::once(merged));
 }
 
 params! {
@@ -241,7 +542,7 @@ impl Operator for Render3d {
     fn run(&self, ctx: &RunContext<'_>, p: &Render3dParams) -> Result<(), OpError> {
         let land = gray8(ctx, "landmap")?;
         let (w, h) = (p.width, p.height);
-        let img = draw_3d(&land, p.scale, w, h);
+        let img = draw_3d(ctx, &land, p.scale, w, h)?;
         let mut out = ctx.alloc::<u8>("image", w, h)?;
         out.par_rows(ctx, |y, row| {
             row.copy_from_slice(&img.pixels()[y * w..(y + 1) * w])
@@ -253,6 +554,91 @@ impl Operator for Render3d {
 mod tests {
     use super::*;
     use crate::path::{PlannedPath, Status};
+    use mmpipe_plugin_api::parallel::{Parallel, Serial, Threads};
+
+    /// The painter's algorithm, literally: every cell back to front, its
+    /// face and its column front filled over whatever is there.
+    fn draw_3d_painter(land: &ImageView<'_, u8>, scale: f64, out_w: usize, out_h: usize) -> Image<u8> {
+        let mut out = Image::new(out_w, out_h);
+        if land.width() == 0 || land.height() == 0 {
+            return out;
+        }
+        let view = Projection::new(land, scale, out_w, out_h);
+        let px = out.pixels_mut();
+        let mut fill = |x0: i64, x1: i64, (y0, y1, v): (i64, i64, u8)| {
+            for y in y0.max(0)..y1.min(out_h as i64) {
+                for x in x0.max(0)..x1.min(out_w as i64) {
+                    px[y as usize * out_w + x as usize] = v;
+                }
+            }
+        };
+        for (x, y) in view.back_to_front() {
+            let (sx, cell) = view.cell(x, y);
+            fill(sx, sx + view.cell_w, cell.top);
+            if let Some(side) = cell.side {
+                fill(sx, sx + view.cell_w, side);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn screen_rounding_is_f64_round() {
+        let mut x = -1.0e6f64;
+        while x < 1.0e6 {
+            for v in [x, x + 0.5, x - 0.5, x + 0.49999999999, x + 0.5000000001] {
+                assert_eq!(round_i64(v), v.round() as i64, "{v}");
+            }
+            x += 977.25;
+        }
+        for v in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+        ] {
+            assert_eq!(round_i64(v), v.round() as i64, "{v}");
+        }
+    }
+
+    #[test]
+    fn the_front_to_back_view_is_the_painters() {
+        let mut seed = 3u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for (w, h, out_w, out_h, scale) in [
+            (64, 48, 640, 480, 0.25),
+            (37, 23, 200, 150, 1.0),
+            (5, 90, 64, 300, 0.05),
+            (120, 7, 333, 77, 3.0),
+            (1, 1, 16, 16, 0.25),
+        ] {
+            // Plateaus, walls and noise, like a land map.
+            let cells: Vec<u8> = (0..w * h)
+                .map(|i| match next() % 5 {
+                    0 => 0,
+                    1 => 255,
+                    _ => ((i % w * 7 + i / w * 3) % 256) as u8,
+                })
+                .collect();
+            let land = Image::from_vec(w, h, cells);
+            let painted = draw_3d_painter(&land.view(), scale, out_w, out_h);
+            for par in [&Serial as &dyn Parallel, &Threads::new(3)] {
+                let fast = draw_3d(par, &land.view(), scale, out_w, out_h).unwrap();
+                assert_eq!(fast, painted, "{w}x{h} -> {out_w}x{out_h}, scale {scale}");
+            }
+        }
+    }
     use mmpipe_plugin_api::{testing, Value};
 
     #[test]
@@ -326,8 +712,8 @@ mod tests {
                 peak.pixels_mut()[y * 32 + x] = 255;
             }
         }
-        let a = draw_3d(&flat.view(), 0.25, 200, 150);
-        let b = draw_3d(&peak.view(), 0.25, 200, 150);
+        let a = draw_3d(&Serial, &flat.view(), 0.25, 200, 150).unwrap();
+        let b = draw_3d(&Serial, &peak.view(), 0.25, 200, 150).unwrap();
         let lit = |img: &Image<u8>| img.pixels().iter().filter(|&&v| v > 0).count();
         assert!(lit(&a) > 1000, "the ground is drawn");
         assert!(lit(&b) > lit(&a), "the block stands above the ground");

@@ -25,8 +25,10 @@
 //! * `combine`: `Σ wᵢ·n(xᵢ) + bias` over up to four images, a generalised
 //!   `cv2.addWeighted`, each image optionally normalised by its maximum or
 //!   its range first (see [`combine`]).
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
+#[allow(unsafe_code)]
+mod avx2;
 pub mod combine;
 pub mod otsu;
 
@@ -104,12 +106,8 @@ impl Operator for Threshold {
         let t = match (choice, img) {
             (ThresholdChoice::Value(t), _) => t,
             (ThresholdChoice::Otsu, AnyImage::Gray8(v)) => f64::from(otsu::otsu_u8(&otsu::histogram_u8(v))),
-            (ThresholdChoice::Otsu, AnyImage::Gray16(v)) => {
-                otsu::otsu_binned(|| v.rows().flatten().map(|&p| f64::from(p)))
-            }
-            (ThresholdChoice::Otsu, AnyImage::GrayF32(v)) => {
-                otsu::otsu_binned(|| v.rows().flatten().map(|&p| f64::from(p)))
-            }
+            (ThresholdChoice::Otsu, AnyImage::Gray16(v)) => otsu::otsu_image(ctx, v)?,
+            (ThresholdChoice::Otsu, AnyImage::GrayF32(v)) => otsu::otsu_image(ctx, v)?,
         };
         let (fg, bg) = if invert { (0u8, 255u8) } else { (255u8, 0u8) };
         let mut out = ctx.alloc_for_overwrite::<u8>("image", img.width(), img.height())?;
@@ -139,7 +137,10 @@ impl Operator for Threshold {
     }
 }
 
-fn binarize<T: mmpipe_plugin_api::Pixel + Into<f64>>(
+/// `fg` where the pixel is above `t`, else `bg`, compared in `f32`
+/// against [`otsu::floor_f32`]`(t)` (the same comparison as in `f64`, see
+/// there), so that the loop vectorizes.
+fn binarize<T: otsu::ExactF32>(
     ctx: &RunContext<'_>,
     out: &mut mmpipe_plugin_api::ImageMut<'_, u8>,
     src: ImageView<'_, T>,
@@ -147,9 +148,23 @@ fn binarize<T: mmpipe_plugin_api::Pixel + Into<f64>>(
     fg: u8,
     bg: u8,
 ) -> Result<(), OpError> {
+    if t.is_nan() {
+        return out.par_rows(ctx, |_, row| row.fill(bg));
+    }
+    // Beyond f32's range: only +inf is above a larger finite t, and every
+    // value but -inf is above a smaller one.
+    let t32 = if t == f64::INFINITY {
+        f32::INFINITY
+    } else if t >= f64::from(f32::MAX) {
+        f32::MAX
+    } else if t < f64::from(f32::MIN) {
+        f32::NEG_INFINITY
+    } else {
+        otsu::floor_f32(t)
+    };
     out.par_rows(ctx, |y, row| {
         for (o, &p) in row.iter_mut().zip(src.row(y)) {
-            *o = if p.into() > t { fg } else { bg };
+            *o = if p.to_f32() > t32 { fg } else { bg };
         }
     })
 }

@@ -290,3 +290,48 @@ proptest! {
         prop_assert!(f64::from(low) / 255.0 <= tf && tf < f64::from(high) / 255.0, "tf = {}", tf);
     }
 }
+
+/// The f32 comparison of `binarize` agrees with the f64 one on every kind
+/// of threshold, infinities and values beyond f32's range included.
+#[test]
+fn fixed_thresholds_compare_as_in_f64() {
+    let values = [
+        f32::NEG_INFINITY,
+        f32::MIN,
+        -1.0,
+        0.0,
+        0.1,
+        1.0,
+        f32::MAX,
+        f32::INFINITY,
+        f32::NAN,
+    ];
+    let img = Image::from_vec(values.len(), 1, values.to_vec());
+    for t in [
+        f64::NEG_INFINITY,
+        -1e39,
+        -1.0,
+        0.1,
+        0.100000001,
+        1e39,
+        f64::from(f32::MAX),
+        f64::INFINITY,
+    ] {
+        let out = testing::run(
+            &Threshold,
+            &[("image", TestInput::Image(img.clone().into()))],
+            &[("threshold", Value::Table(vec![("value".into(), Value::Float(t))]))],
+        );
+        let Ok(out) = out else {
+            // Non-finite fixed thresholds are refused by the declaration.
+            assert!(!t.is_finite(), "t = {t}");
+            continue;
+        };
+        let got = out.image("image").as_gray8().unwrap().pixels().to_vec();
+        let want: Vec<u8> = values
+            .iter()
+            .map(|&v| if f64::from(v) > t { 255 } else { 0 })
+            .collect();
+        assert_eq!(got, want, "t = {t}");
+    }
+}

@@ -42,6 +42,9 @@ pub struct LoadOptions {
     pub output_dir: Option<PathBuf>,
     /// `NAME=FILE`: files replacing the pipeline's named inputs.
     pub inputs: Vec<String>,
+    /// The pipeline runs over a sequence of frames: nodes marked
+    /// `frames = false` (and the nodes that need them) are left out.
+    pub sequence: bool,
 }
 
 /// The outcome of reading a pipeline.
@@ -51,8 +54,12 @@ pub struct Checked {
     pub sources: Sources,
     /// The graph, when there were no errors.
     pub graph: Option<Graph>,
-    /// Errors and warnings, in the order found.
+    /// Errors and warnings, in the order of the text they point at.
     pub problems: Vec<Problem>,
+    /// What reading the pipeline changed that the user may want to know
+    /// (for `-v`): nodes left out because they only served a default
+    /// input that the command line replaced.
+    pub notes: Vec<String>,
 }
 
 impl Checked {
@@ -76,6 +83,7 @@ pub fn load_file(path: &Path, options: &LoadOptions, registry: &Registry) -> Che
             Err(_) => {
                 let id = sources.add(display.clone(), "");
                 Checked {
+                    notes: Vec::new(),
                     problems: vec![Problem::error(
                         Code::NotText,
                         format!("{display} is not a text file (not UTF-8)"),
@@ -90,6 +98,7 @@ pub fn load_file(path: &Path, options: &LoadOptions, registry: &Registry) -> Che
         Err(e) => {
             let id = sources.add(display.clone(), "");
             Checked {
+                notes: Vec::new(),
                 problems: vec![Problem::error(
                     Code::ReadFailed,
                     format!("cannot read {display}: {e}"),
@@ -139,12 +148,17 @@ pub fn check_document(
     registry: &Registry,
 ) -> Checked {
     apply_sets(&mut doc, &options.sets, &mut sources, &mut problems);
-    apply_inputs(&mut doc, &options.inputs, &mut sources, &mut problems);
+    let mut notes = Vec::new();
+    apply_inputs(&mut doc, &options.inputs, &mut sources, &mut problems, &mut notes);
+    if options.sequence {
+        overrides::apply_sequence(&mut doc, &mut notes);
+    }
     if problems.iter().any(|p| p.code == Code::TomlSyntax) {
         return Checked {
             sources,
             graph: None,
             problems,
+            notes,
         };
     }
     let base_dir = absolute(base_dir);
@@ -156,10 +170,12 @@ pub fn check_document(
     let mut checker = Checker {
         registry,
         doc: &doc,
+        sources: &sources,
         base_dir: &base_dir,
         output_dir: &output_dir,
         problems: &mut problems,
         nodes: Vec::new(),
+        no_plugins_reported: false,
     };
     checker.check_nodes();
     let sweep = doc.sweep.as_ref().and_then(|decl| checker.check_sweep(decl));
@@ -182,10 +198,14 @@ pub fn check_document(
         check_formats(&mut graph, &mut problems);
     }
     let ok = !problems.iter().any(|p| !p.warning);
+    // In the order of the text they point at (the file first, then the
+    // command line's overrides, each in the order written).
+    problems.sort_by_key(|p| p.labels.first().map(|(span, _)| (span.source, span.start)));
     Checked {
         sources,
         graph: ok.then_some(graph),
         problems,
+        notes,
     }
 }
 
@@ -225,10 +245,16 @@ pub fn clean(p: &Path) -> PathBuf {
 pub(crate) struct Checker<'a> {
     registry: &'a Registry,
     doc: &'a Document,
+    /// The texts spans point into, to tell a value of the command line
+    /// from one of the file.
+    sources: &'a Sources,
     base_dir: &'a Path,
     output_dir: &'a Path,
     problems: &'a mut Vec<Problem>,
     nodes: Vec<Node>,
+    /// With no plugin loaded at all, every node's operator is unknown: that
+    /// is said once, not once per node.
+    no_plugins_reported: bool,
 }
 
 impl Checker<'_> {

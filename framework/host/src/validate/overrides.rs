@@ -76,6 +76,7 @@ pub(super) fn apply_inputs(
     inputs: &[String],
     sources: &mut Sources,
     problems: &mut Vec<Problem>,
+    notes: &mut Vec<String>,
 ) {
     for spec in inputs {
         let id = sources.add("--input", spec.clone());
@@ -128,6 +129,29 @@ pub(super) fn apply_inputs(
             .any(|n| n.inputs.iter().any(|i| i.from.node == declared.node));
         if !still_used {
             doc.nodes.retain(|n| n.id != declared.node);
+        } else if !doc
+            .meta
+            .inputs
+            .iter()
+            .any(|(k, r)| k.name != name && r.node == declared.node)
+        {
+            // The producer now feeds no declared input: what still reads it
+            // (a generator's ground truth, say) describes the default that
+            // the file replaces, so it is left out, with the producer.
+            let dropped = drop_with_dependents(doc, &declared.node);
+            notes.push(format!(
+                "left out {}: {} only the generated input that `--input {name}=...` replaces",
+                dropped
+                    .iter()
+                    .map(|n| format!("`{n}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if dropped.len() == 1 {
+                    "it describes"
+                } else {
+                    "they describe"
+                }
+            ));
         }
         doc.nodes.insert(
             0,
@@ -147,8 +171,36 @@ pub(super) fn apply_inputs(
                         span: value_span,
                     },
                 )],
+                frames: None,
             },
         );
+    }
+}
+
+/// For a run over a sequence of frames: leaves out the nodes marked
+/// `frames = false` (pictures for people, say, that a camera loop does not
+/// need) and the nodes that need them.
+pub(super) fn apply_sequence(doc: &mut Document, notes: &mut Vec<String>) {
+    let marked: Vec<String> = doc
+        .nodes
+        .iter()
+        .filter(|n| matches!(n.frames, Some((false, _))))
+        .map(|n| n.id.clone())
+        .collect();
+    for id in marked {
+        if !doc.nodes.iter().any(|n| n.id == id) {
+            continue;
+        }
+        let dropped = drop_with_dependents(doc, &id);
+        notes.push(format!(
+            "left out {} in this run over frames (`frames = false`; --frames-all keeps {})",
+            dropped
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            if dropped.len() == 1 { "it" } else { "them" }
+        ));
     }
 }
 
@@ -203,4 +255,30 @@ pub(super) fn set_sweep(
             .with_help("[sweep] takes param, values, range, metric, goal, table, keep, columns"),
         ),
     }
+}
+
+/// Removes node `id` and every node that reads it, directly or not;
+/// returns their ids in file order.
+fn drop_with_dependents(doc: &mut Document, id: &str) -> Vec<String> {
+    let mut gone: Vec<String> = vec![id.to_string()];
+    loop {
+        let more: Vec<String> = doc
+            .nodes
+            .iter()
+            .filter(|n| !gone.contains(&n.id) && n.inputs.iter().any(|i| gone.contains(&i.from.node)))
+            .map(|n| n.id.clone())
+            .collect();
+        if more.is_empty() {
+            break;
+        }
+        gone.extend(more);
+    }
+    let order: Vec<String> = doc
+        .nodes
+        .iter()
+        .filter(|n| gone.contains(&n.id))
+        .map(|n| n.id.clone())
+        .collect();
+    doc.nodes.retain(|n| !gone.contains(&n.id));
+    order
 }

@@ -112,7 +112,7 @@ impl Checker<'_> {
                         v.span,
                         "no such file",
                     )
-                    .with_help("relative paths are resolved against the pipeline file's folder"));
+                    .with_help(self.path_base_help(v)));
                 }
                 Ok(Value::Str(path.to_string_lossy().into_owned()))
             }
@@ -146,6 +146,25 @@ impl Checker<'_> {
                 Ok(Value::Str(path.to_string_lossy().into_owned()))
             }
             _ => Ok(checked),
+        }
+    }
+
+    /// Says which folder a relative path was resolved against: the current
+    /// one for a path given on the command line (`--input`, `--set`,
+    /// `mmpipe apply --in`), the pipeline file's for one written in it.
+    fn path_base_help(&self, v: &SValue) -> String {
+        let origin = self.sources.name(v.span.source);
+        if origin.starts_with("--") {
+            let cwd = std::env::current_dir().unwrap_or_default();
+            format!(
+                "a relative path given on the command line ({origin}) is resolved against the current folder, {}",
+                cwd.display()
+            )
+        } else {
+            format!(
+                "relative paths in the pipeline are resolved against its folder, {}",
+                self.base_dir.display()
+            )
         }
     }
 

@@ -122,7 +122,7 @@ impl Checker<'_> {
                 _ => {
                     self.problems.push(Problem::error(
                         Code::SweepValues,
-                        format!("`values` must be a list, found a {}", v.type_name()),
+                        format!("`values` must be a list, found {}", v.described()),
                         v.span,
                         "expected a list",
                     ));
@@ -262,8 +262,8 @@ impl Checker<'_> {
             self.problems.push(Problem::error(
                 Code::SweepColumns,
                 format!(
-                    "`columns` must be a list of \"node.port\" strings, found a {}",
-                    v.type_name()
+                    "`columns` must be a list of \"node.port\" strings, found {}",
+                    v.described()
                 ),
                 v.span,
                 "expected a list",
@@ -276,7 +276,7 @@ impl Checker<'_> {
             let Some(text) = item.as_str() else {
                 self.problems.push(Problem::error(
                     Code::SweepColumns,
-                    format!("a column is a \"node.port\" string, found a {}", item.type_name()),
+                    format!("a column is a \"node.port\" string, found {}", item.described()),
                     item.span,
                     "expected a string",
                 ));

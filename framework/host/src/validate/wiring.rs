@@ -15,9 +15,20 @@ impl Checker<'_> {
         let (name, span) = decl.op.as_ref()?;
         let providers = self.registry.providers(name);
         if providers.is_empty() {
+            if self.registry.ops.is_empty() && self.no_plugins_reported {
+                return None;
+            }
+            let message = if self.registry.ops.is_empty() {
+                format!(
+                    "no operator plugins were found, so no node's operator is known (the first: `{name}` in node `{}`)",
+                    decl.id
+                )
+            } else {
+                format!("unknown operator `{name}` in node `{}`", decl.id)
+            };
             let mut p = Problem::error(
                 Code::UnknownOp,
-                format!("unknown operator `{name}` in node `{}`", decl.id),
+                message,
                 *span,
                 "no loaded plugin provides this operator",
             );
@@ -33,6 +44,7 @@ impl Checker<'_> {
                 format!("plugins were searched in: {}", dirs.join(", "))
             };
             p = if self.registry.ops.is_empty() {
+                self.no_plugins_reported = true;
                 p.with_help(format!(
                     "no plugins were found; searched: {}. Put plugin libraries in one of these, or pass --plugin-dir / set MMPIPE_PLUGIN_PATH",
                     dirs.join(", ")

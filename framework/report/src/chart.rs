@@ -1,5 +1,5 @@
 //! Charts of a sweep: the metric against the swept value, written beside the
-//! trials table as `<table>.svg` and `<table>.png`.
+//! trials table as `<table>.svg` and `<table>.png` ([`crate::write_sweep_outputs`]).
 //!
 //! A table says which trial won; a chart shows how sharp the optimum is and
 //! whether the range was wide enough, which is what a reader of a sweep
@@ -16,16 +16,14 @@
 //! fonts a machine happens to have. The SVG names the generic `sans-serif`
 //! family and leaves text rendering to the viewer.
 
-use crate::atomic::write_atomic;
-use crate::exec::RunError;
-use crate::graph::{Goal, Graph, Sweep};
-use crate::sweep::SweepReport;
+use crate::table::value_text;
+use mmpipe_host::graph::{Goal, Graph, Sweep};
+use mmpipe_host::sweep::SweepReport;
 use mmpipe_plugin_api::Value;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::ops::Range;
-use std::path::PathBuf;
 use std::sync::Once;
 
 /// Size of both charts, in pixels.
@@ -72,35 +70,6 @@ impl Labels {
     }
 }
 
-/// Writes `<output_dir>/<table>.svg` and `.png` for a finished sweep and
-/// returns their paths. Failures are reported like those of the trials
-/// table.
-pub(crate) fn write_charts(
-    graph: &Graph,
-    sweep: &Sweep,
-    report: &SweepReport,
-) -> Result<Vec<PathBuf>, Vec<RunError>> {
-    let labels = Labels::for_sweep(graph, sweep);
-    let mut written = Vec::new();
-    for ext in ["svg", "png"] {
-        let path = graph.output_dir.join(format!("{}.{ext}", sweep.table));
-        let bytes = match ext {
-            "svg" => svg(report, &labels).map(String::into_bytes),
-            _ => png(report, &labels),
-        };
-        bytes
-            .and_then(|b| write_atomic(&path, &b).map_err(|e| e.to_string()))
-            .map_err(|reason| {
-                vec![RunError::OutputFolder {
-                    path: path.clone(),
-                    reason,
-                }]
-            })?;
-        written.push(path);
-    }
-    Ok(written)
-}
-
 /// The chart as an SVG document.
 pub fn svg(report: &SweepReport, labels: &Labels) -> Result<String, String> {
     let mut text = String::new();
@@ -139,13 +108,6 @@ fn register_font() {
         // The font is a valid TrueType file compiled into the binary.
         let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, epaint_default_fonts::HACK_REGULAR);
     });
-}
-
-fn value_text(v: &Value) -> String {
-    match v {
-        Value::Str(s) => s.clone(),
-        other => other.to_string(),
-    }
 }
 
 /// The swept values as numbers, when every one is a finite number.
@@ -380,7 +342,7 @@ fn draw<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sweep::Trial;
+    use mmpipe_host::sweep::Trial;
     use std::time::Duration;
 
     fn trial(value: Value, metric: Option<f64>) -> Trial {
