@@ -67,7 +67,7 @@ pub fn run(
     let done = batch::run(
         rt,
         registry,
-        file,
+        &mmpipe_host::builder::PipelineSource::File(file.to_path_buf()),
         &items,
         &options,
         &mmpipe_report::SweepFiles,

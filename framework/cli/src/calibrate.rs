@@ -110,7 +110,7 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
     let found = calibrate::run(
         rt,
         registry,
-        &args.pipeline.file,
+        &mmpipe_host::builder::PipelineSource::File(args.pipeline.file.clone()),
         &graph,
         &pairs,
         &options,

@@ -1,8 +1,11 @@
 //! `mmpipe`: run mathematical-morphology pipelines from TOML files.
 //!
-//! The binary is thin: it parses the command line, loads the plugins, and
-//! hands pipelines to the host library. Every operator, including the
-//! shipped ones, comes from a plugin library found at run time.
+//! Each subcommand is a module of its own that parses its arguments, calls
+//! the host library (`mmpipe-host`, with its run modes), the reports
+//! (`mmpipe-report`) or the planner evaluation (`mmpipe-evaluate`), and
+//! prints; this file holds the options every subcommand shares and the
+//! dispatch. Every operator, the shipped ones included, comes from a plugin
+//! library found at run time.
 //!
 //! Exit codes: 0 success; 1 the pipeline ran and an operator failed;
 //! 2 the command line or the pipeline is invalid (nothing ran).
@@ -16,6 +19,7 @@ mod frames;
 mod graph;
 mod inspect;
 mod report;
+mod run;
 mod scaffold;
 
 use clap::{Args, Parser, Subcommand};
@@ -42,7 +46,7 @@ struct Cli {
 }
 
 #[derive(Debug, Args)]
-struct Global {
+pub(crate) struct Global {
     /// Also load plugins from DIR (searched before MMPIPE_PLUGIN_PATH and the binary's folder).
     #[arg(long = "plugin-dir", value_name = "DIR", global = true)]
     plugin_dirs: Vec<PathBuf>,
@@ -63,31 +67,7 @@ struct Global {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run a pipeline.
-    Run {
-        #[command(flatten)]
-        pipeline: PipelineArgs,
-        /// Write relative output paths under DIR instead of the pipeline's output_dir.
-        #[arg(long = "output-dir", value_name = "DIR")]
-        output_dir: Option<PathBuf>,
-        /// Print the wall time of every node and the total (with --frames: each node's median, 95th percentile and largest time over the frames).
-        #[arg(long)]
-        profile: bool,
-        /// Batch mode: write each input's outputs to DIR/<name>/ (inputs given as --input GLOB or --input INDEX.csv).
-        #[arg(long, value_name = "DIR")]
-        output: Option<PathBuf>,
-        /// Batch mode: take the K-th of N shares of the inputs (1-based), e.g. for array jobs.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<String>,
-        /// Print the result (files, timings, sweep trials) as JSON.
-        #[arg(long)]
-        json: bool,
-        /// Sequence mode: run the pipeline on each image of DIR in natural name order, one frame after another, and report frames per second (NAME=DIR when the pipeline has several inputs; repeatable).
-        #[arg(long, value_name = "[NAME=]DIR")]
-        frames: Vec<String>,
-        /// With --frames, also run the nodes marked `frames = false` (left out of frame runs by default).
-        #[arg(long, requires = "frames")]
-        frames_all: bool,
-    },
+    Run(run::RunArgs),
     /// Check a pipeline without running any operator.
     Validate {
         #[command(flatten)]
@@ -178,7 +158,7 @@ pub struct PipelineArgs {
 
 /// The names in `[pipeline] inputs` of a pipeline file (empty when unreadable:
 /// validation reports that).
-fn declared_inputs(file: &std::path::Path) -> Vec<String> {
+pub(crate) fn declared_inputs(file: &std::path::Path) -> Vec<String> {
     let text = std::fs::read_to_string(file).unwrap_or_default();
     toml::from_str::<toml::Table>(&text)
         .ok()
@@ -192,7 +172,7 @@ fn declared_inputs(file: &std::path::Path) -> Vec<String> {
 }
 
 /// Whether an `--input` value is `NAME=FILE` for a declared input.
-fn is_named_input(value: &str, declared: &[String]) -> bool {
+pub(crate) fn is_named_input(value: &str, declared: &[String]) -> bool {
     value
         .split_once('=')
         .is_some_and(|(name, _)| declared.iter().any(|d| d == name))
@@ -200,7 +180,7 @@ fn is_named_input(value: &str, declared: &[String]) -> bool {
 
 /// Stops gracefully on the first Ctrl-C (no new operator starts, running
 /// ones finish, so no file is half-written) and at once on the second.
-fn handle_interrupts(rt: &Runtime) {
+pub(crate) fn handle_interrupts(rt: &Runtime) {
     let cancel = rt.cancel.clone();
     let _ = ctrlc::set_handler(move || {
         if cancel.swap(true, std::sync::atomic::Ordering::SeqCst) {
@@ -222,7 +202,7 @@ impl PipelineArgs {
     }
 }
 
-fn load_registry(global: &Global) -> Registry {
+pub(crate) fn load_registry(global: &Global) -> Registry {
     let registry = Registry::load(&SearchPath::standard(&global.plugin_dirs));
     if !global.quiet {
         for e in &registry.errors {
@@ -248,7 +228,7 @@ fn load_registry(global: &Global) -> Registry {
     registry
 }
 
-fn runtime(global: &Global) -> Result<Runtime, ExitCode> {
+pub(crate) fn runtime(global: &Global) -> Result<Runtime, ExitCode> {
     match Runtime::new(global.threads.map(usize::from)) {
         Ok(mut rt) => {
             rt.max_pixels = global.max_pixels;
@@ -265,150 +245,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let color = report::use_color();
     match &cli.command {
-        Command::Run {
-            pipeline,
-            output_dir,
-            profile,
-            output,
-            shard,
-            json,
-            frames,
-            frames_all,
-        } => {
-            let registry = load_registry(&cli.global);
-            let declared = declared_inputs(&pipeline.file);
-            if !frames.is_empty() {
-                if shard.is_some() {
-                    return report::usage_error(
-                        "--shard splits batches; a sequence runs its frames in order",
-                    );
-                }
-                if let Some(other) = pipeline.inputs.iter().find(|i| !is_named_input(i, &declared)) {
-                    return report::usage_error(&format!(
-                        "--input {other}: with --frames, --input gives a fixed file for another named input (NAME=FILE)"
-                    ));
-                }
-                let rt = match runtime(&cli.global) {
-                    Ok(rt) => rt,
-                    Err(code) => return code,
-                };
-                let mut base = pipeline.options(output_dir.clone());
-                base.sequence = !*frames_all;
-                let request = frames::FramesRequest {
-                    file: &pipeline.file,
-                    base,
-                    frames,
-                    declared: &declared,
-                    output: output.as_deref(),
-                    json: *json,
-                    profile: *profile,
-                    quiet: cli.global.quiet,
-                    verbose: cli.global.verbose,
-                    color,
-                };
-                return frames::run(&request, &registry, &rt);
-            }
-            let (named, sources): (Vec<String>, Vec<String>) = pipeline
-                .inputs
-                .iter()
-                .cloned()
-                .partition(|i| is_named_input(i, &declared) || output.is_none());
-            if let Some(output) = output {
-                if sources.is_empty() {
-                    return report::usage_error(
-                        "--output runs a batch: give the inputs as --input GLOB or --input INDEX.csv",
-                    );
-                }
-                let default_input = declared
-                    .iter()
-                    .find(|d| *d == "image")
-                    .or(declared.first())
-                    .cloned()
-                    .unwrap_or_else(|| "image".to_string());
-                let mut items = Vec::new();
-                for source in &sources {
-                    match mmpipe_host::modes::batch::expand(source, &declared, &default_input) {
-                        Ok(more) => items.extend(more),
-                        Err(e) => return report::usage_error(&e),
-                    }
-                }
-                if let Some(shard) = shard {
-                    let (k, n) = match batch::parse_shard(shard) {
-                        Ok(s) => s,
-                        Err(e) => return report::usage_error(&e),
-                    };
-                    items = mmpipe_host::modes::batch::shard(items, k, n);
-                }
-                let rt = match runtime(&cli.global) {
-                    Ok(rt) => rt,
-                    Err(code) => return code,
-                };
-                handle_interrupts(&rt);
-                let mut base = pipeline.options(None);
-                base.inputs = named;
-                return batch::run(
-                    &pipeline.file,
-                    &base,
-                    items,
-                    output,
-                    &registry,
-                    &rt,
-                    cli.global.verbose,
-                );
-            }
-            if shard.is_some() {
-                return report::usage_error("--shard needs a batch (--input GLOB_OR_CSV --output DIR)");
-            }
-            let checked = load_file(&pipeline.file, &pipeline.options(output_dir.clone()), &registry);
-            eprint!(
-                "{}",
-                mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
-            );
-            if cli.global.verbose {
-                for note in &checked.notes {
-                    eprintln!("note: {note}");
-                }
-            }
-            let Some(graph) = checked.graph else {
-                return report::invalid(&checked.problems);
-            };
-            let rt = match runtime(&cli.global) {
-                Ok(rt) => rt,
-                Err(code) => return code,
-            };
-            handle_interrupts(&rt);
-            match mmpipe_report::run(&rt, &graph) {
-                Ok(out) => {
-                    if *json {
-                        println!("{}", mmpipe_report::output::json(&out));
-                    } else if !cli.global.quiet {
-                        if let Some(sweep) = &out.sweep {
-                            print!("{}", mmpipe_report::table::text(sweep));
-                        }
-                        for f in &out.files {
-                            println!("wrote {}", report::display_path(f));
-                        }
-                    }
-                    if *profile {
-                        eprint!("{}", mmpipe_report::output::profile_table(&out, rt.threads()));
-                    }
-                    if cli.global.verbose {
-                        eprintln!(
-                            "{}",
-                            mmpipe_report::frames::pool_line(&mmpipe_host::BufferPool::global().stats())
-                        );
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(errors) => {
-                    if *json {
-                        let list: Vec<String> = errors.iter().map(ToString::to_string).collect();
-                        println!("{}", serde_json::json!({ "ok": false, "errors": list }));
-                    }
-                    report::run_failed(&errors)
-                }
-            }
-        }
+        Command::Run(args) => run::run(args, &cli.global, color),
         Command::Validate { pipeline, json } => {
             let registry = load_registry(&cli.global);
             let checked = load_file(&pipeline.file, &pipeline.options(None), &registry);

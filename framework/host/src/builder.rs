@@ -342,6 +342,33 @@ impl PipelineBuilder {
     }
 }
 
+/// Where a pipeline comes from, for the run modes that check it again for
+/// every input of a batch or every pair of a calibration (each with its own
+/// `--input` files): a file, or a pipeline built in code.
+#[derive(Debug, Clone)]
+pub enum PipelineSource {
+    /// A pipeline file.
+    File(PathBuf),
+    /// A pipeline built with a [`PipelineBuilder`].
+    Built(Box<PipelineBuilder>),
+}
+
+impl PipelineSource {
+    /// Reads and checks the pipeline with `options`.
+    pub fn check(&self, registry: &Registry, options: &LoadOptions) -> Checked {
+        match self {
+            PipelineSource::File(path) => validate::load_file(path, options, registry),
+            PipelineSource::Built(builder) => builder.as_ref().clone().check(registry, options),
+        }
+    }
+}
+
+impl From<PipelineBuilder> for PipelineSource {
+    fn from(builder: PipelineBuilder) -> Self {
+        PipelineSource::Built(Box::new(builder))
+    }
+}
+
 /// A TOML basic string.
 fn quote(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 2);

@@ -214,6 +214,13 @@ impl SearchPath {
             if exe_dir.join("deps").is_dir() && exe_dir.join(".cargo-lock").exists() {
                 dirs.push(exe_dir.join("deps"));
             }
+            // A cargo example (`cargo run --example`) lives in `examples/`,
+            // beside `deps/`.
+            if let Some(profile) = exe_dir.parent().filter(|_| exe_dir.ends_with("examples")) {
+                if profile.join(".cargo-lock").exists() {
+                    dirs.push(profile.join("deps"));
+                }
+            }
             dirs.push(exe_dir);
         }
         SearchPath { dirs }

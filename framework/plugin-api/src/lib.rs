@@ -74,8 +74,11 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+mod error;
+mod export;
 pub mod host;
 pub mod image;
+mod json;
 pub mod operator;
 pub mod parallel;
 pub mod params;
@@ -85,8 +88,9 @@ pub mod se;
 pub mod testing;
 pub mod value;
 
+pub use error::{ErrorKind, OpError};
 pub use image::{AnyImage, Image, ImageMut, ImageView, OwnedImage, Pixel};
-pub use operator::{schema_of, ErrorKind, OpError, Operator, RunContext};
+pub use operator::{schema_of, Operator, RunContext};
 pub use params::{
     CheckContext, InputPath, OutputPath, ParamEnum, ParamError, ParamKind, Params, Point, Violation,
 };

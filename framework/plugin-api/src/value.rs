@@ -108,7 +108,7 @@ impl Value {
     /// The value as JSON text.
     pub fn to_json(&self) -> String {
         let mut out = String::new();
-        crate::schema::json_value(&mut out, self);
+        crate::json::json_value(&mut out, self);
         out
     }
 }

@@ -14,11 +14,12 @@
 //! (Slurm, Kubernetes indexed jobs) split a batch over machines without
 //! overlap.
 
+use crate::builder::PipelineSource;
 use crate::exec::{RunError, Runtime};
 use crate::loader::Registry;
 use crate::modes::progress::{OnProgress, Progress};
 use crate::sweep::SweepSink;
-use crate::validate::{load_file, LoadOptions};
+use crate::validate::LoadOptions;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -236,13 +237,13 @@ impl BatchReport {
     }
 }
 
-/// Runs `file` once per item (see the module docs), sweeps with their
+/// Runs the pipeline of `source` once per item (see the module docs), sweeps with their
 /// writers through `sweep_sink`; `progress` is called from the worker
 /// threads, one call at a time.
 pub fn run(
     rt: &Runtime,
     registry: &Registry,
-    file: &Path,
+    source: &PipelineSource,
     items: &[Item],
     options: &BatchOptions,
     sweep_sink: &dyn SweepSink,
@@ -276,7 +277,7 @@ pub fn run(
             });
             let item_dir = options.output.join(&item.name);
             let fresh = !item_dir.exists();
-            let outcome = run_item(rt, registry, file, item, &options.base, &item_dir, sweep_sink);
+            let outcome = run_item(rt, registry, source, item, &options.base, &item_dir, sweep_sink);
             // An input that did not finish leaves nothing behind: the files
             // it did write are complete (atomic), but only part of its set.
             if fresh && !matches!(outcome, ItemOutcome::Done { .. }) {
@@ -306,7 +307,7 @@ pub fn run(
 fn run_item(
     rt: &Runtime,
     registry: &Registry,
-    file: &Path,
+    source: &PipelineSource,
     item: &Item,
     base: &LoadOptions,
     item_dir: &Path,
@@ -315,7 +316,7 @@ fn run_item(
     let mut options = base.clone();
     options.inputs.extend(item.inputs.iter().cloned());
     options.output_dir = Some(item_dir.to_path_buf());
-    let checked = load_file(file, &options, registry);
+    let checked = source.check(registry, &options);
     let Some(graph) = checked.graph else {
         return ItemOutcome::Failed(
             checked

@@ -11,11 +11,12 @@
 //! pairs measured, overall and, optionally, per value of one CSV column
 //! (say, the data set each pair comes from).
 
+use crate::builder::PipelineSource;
 use crate::exec::Runtime;
 use crate::graph::{Goal, Graph};
 use crate::loader::Registry;
 use crate::modes::progress::{OnProgress, Progress};
-use crate::validate::{load_file, LoadOptions};
+use crate::validate::LoadOptions;
 use mmpipe_plugin_api::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -252,13 +253,13 @@ impl Calibration {
     }
 }
 
-/// Measures `file`'s sweep on every pair (see the module docs). `graph` is
+/// Measures the sweep of `source`'s pipeline on every pair (see the module docs). `graph` is
 /// the pipeline validated without pairs, for its sweep; it fails when it
 /// has none.
 pub fn run(
     rt: &Runtime,
     registry: &Registry,
-    file: &Path,
+    source: &PipelineSource,
     graph: &Graph,
     pairs: &[Pair],
     options: &CalibrateOptions,
@@ -285,7 +286,7 @@ pub fn run(
                 .iter()
                 .map(|(input, f)| format!("{input}={}", f.display())),
         );
-        let checked = load_file(file, &load, registry);
+        let checked = source.check(registry, &load);
         let outcome = match checked.graph {
             Some(g) => crate::sweep::measure(rt, &g).map_err(|errors| {
                 errors

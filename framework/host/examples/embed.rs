@@ -1,0 +1,219 @@
+//! Embedding mmpipe: what the `mmpipe` command does, from a program of
+//! your own.
+//!
+//! ```sh
+//! cargo run -p mmpipe-host --example embed
+//! ```
+//!
+//! 1. Load the operator plugins, found as the command finds them.
+//! 2. Build a pipeline in code (no TOML), check it and run it; read its
+//!    results as data.
+//! 3. Sweep a parameter and read the sweep's report: every trial, the best.
+//! 4. Run a batch over files, with a progress callback, and read its report.
+//! 5. See what a mistake looks like: the diagnostics point at the value
+//!    given in code.
+//!
+//! The test suite runs this example (`tests/embed.rs`), so it stays true.
+
+use mmpipe_host::builder::{PipelineBuilder, PipelineSource, SweepSpec};
+use mmpipe_host::graph::Goal;
+use mmpipe_host::modes::batch::{self, BatchOptions, Item, ItemOutcome};
+use mmpipe_host::modes::Progress;
+use mmpipe_host::{Data, LoadOptions, Registry, Runtime, SearchPath};
+use std::path::Path;
+
+/// What the example found, for its test to check.
+#[derive(Debug)]
+pub struct Summary {
+    /// The mean grey level of the smoothed scene.
+    pub smoothed_mean: f64,
+    /// The sweep's trials: (sigma, delta_p).
+    pub trials: Vec<(f64, Option<f64>)>,
+    /// The sigma the sweep chose.
+    pub best_sigma: Option<f64>,
+    /// The batch items that succeeded, and the progress events seen.
+    pub batch_done: usize,
+    /// Progress events the batch reported.
+    pub batch_events: usize,
+    /// The rendered diagnostic of the deliberate mistake.
+    pub mistake: String,
+}
+
+/// A scene, smoothed with `sigma`, binarized by Otsu's method and scored
+/// against the scene's exact object mask with Baddeley's delta_p.
+fn segmentation(sigma: f64) -> PipelineBuilder {
+    let mut p = PipelineBuilder::new("segment a generated scene");
+    p.node("scene", "scene")
+        .param("scene", "width", 96)
+        .param("scene", "height", 64)
+        .param("scene", "seed", 3);
+    p.node("smooth", "gaussian")
+        .connect("smooth", "image", "scene.image")
+        .param("smooth", "sigma", sigma);
+    p.node("binary", "threshold").connect("binary", "image", "smooth");
+    p.node("boundary", "boundary")
+        .connect("boundary", "mask", "scene.ideal");
+    p.node("edges", "boundary")
+        .connect("edges", "mask", "binary.image");
+    p.node("score", "delta_p")
+        .connect("score", "ideal", "boundary")
+        .connect("score", "estimate", "edges");
+    p
+}
+
+/// Runs the example; `work` is a scratch folder for the batch's files.
+pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
+    // 1. Plugins, and one thread pool for everything that follows.
+    let registry = Registry::load(&SearchPath::standard(&[]));
+    let rt = Runtime::new(Some(2))?;
+
+    // 2. One run: its results (the outputs no node reads) come back as
+    //    data, and nothing is written.
+    let mut smooth = PipelineBuilder::new("smooth a generated scene");
+    smooth
+        .node("scene", "scene")
+        .param("scene", "width", 96)
+        .param("scene", "height", 64)
+        .param("scene", "seed", 3);
+    smooth
+        .node("smooth", "gaussian")
+        .connect("smooth", "image", "scene.image")
+        .param("smooth", "sigma", 1.5);
+    let checked = smooth.check(&registry, &LoadOptions::default());
+    let graph = checked.graph.ok_or("the pipeline is valid")?;
+    let out = rt.run(&graph).map_err(|e| format!("{e:?}"))?;
+    let mut smoothed_mean = f64::NAN;
+    for (node, port, value) in &out.results {
+        if let (Data::Image(img), "smooth") = (value, node.as_str()) {
+            let mmpipe_plugin_api::OwnedImage::Gray8(pixels) = img.to_owned_image() else {
+                return Err(format!("{node}.{port} is not gray8").into());
+            };
+            let sum: f64 = pixels.pixels().iter().map(|&v| f64::from(v)).sum();
+            smoothed_mean = sum / pixels.pixels().len() as f64;
+            println!(
+                "{node}.{port}: {}x{}, mean {smoothed_mean:.2}",
+                img.width(),
+                img.height()
+            );
+        }
+    }
+
+    // 3. A sweep of sigma, minimizing delta_p; the report is data too.
+    let mut sweep = segmentation(1.0);
+    sweep.sweep(&SweepSpec {
+        param: "smooth.sigma".into(),
+        values: [0.5, 1.0, 2.0, 4.0].into_iter().map(Into::into).collect(),
+        metric: "score.delta_p".into(),
+        goal: Goal::Minimize,
+        table: None,
+        keep_all: false,
+        columns: Vec::new(),
+    });
+    let checked = sweep.check(&registry, &LoadOptions::default());
+    let graph = checked.graph.ok_or("the sweep is valid")?;
+    let out = rt.run(&graph).map_err(|e| format!("{e:?}"))?;
+    let report = out.sweep.ok_or("a sweep report")?;
+    let trials: Vec<(f64, Option<f64>)> = report
+        .trials
+        .iter()
+        .map(|t| (t.value.as_f64().unwrap_or(f64::NAN), t.metric))
+        .collect();
+    for (sigma, metric) in &trials {
+        println!("sigma {sigma}: delta_p {metric:?}");
+    }
+    let best_sigma = report.best_value().and_then(|v| v.as_f64());
+    println!("best sigma: {best_sigma:?}");
+
+    // 4. A batch: three generated images written to files, then the same
+    //    smoothing run on each, in parallel, with progress.
+    let inputs = work.join("inputs");
+    std::fs::create_dir_all(&inputs)?;
+    for seed in 1..=3 {
+        let mut p = PipelineBuilder::new("write a test image");
+        p.output_dir(&inputs);
+        p.node("scene", "scene")
+            .param("scene", "width", 48)
+            .param("scene", "height", 32)
+            .param("scene", "seed", seed);
+        p.node("save", "save")
+            .connect("save", "image", "scene.image")
+            .param("save", "path", format!("scene-{seed}.png"));
+        let graph = p.check(&registry, &LoadOptions::default()).graph.ok_or("valid")?;
+        rt.run(&graph).map_err(|e| format!("{e:?}"))?;
+    }
+    let mut smooth = PipelineBuilder::new("smooth each input");
+    smooth
+        .node("scene", "scene")
+        .declare_input("image", "scene.image");
+    smooth
+        .node("smooth", "gaussian")
+        .connect("smooth", "image", "scene.image")
+        .param("smooth", "sigma", 2.0);
+    smooth
+        .node("save", "save")
+        .connect("save", "image", "smooth")
+        .param("save", "path", "smoothed.png");
+    let items: Vec<Item> = (1..=3)
+        .map(|seed| Item {
+            name: format!("scene-{seed}"),
+            inputs: vec![format!(
+                "image={}",
+                inputs.join(format!("scene-{seed}.png")).display()
+            )],
+        })
+        .collect();
+    let options = BatchOptions {
+        base: LoadOptions::default(),
+        output: work.join("smoothed"),
+    };
+    let mut events = 0;
+    let report = batch::run(
+        &rt,
+        &registry,
+        &PipelineSource::from(smooth),
+        &items,
+        &options,
+        &(),
+        &mut |event| {
+            events += 1;
+            if let Progress::Done { result, .. } = event {
+                println!("batch: {} {:?}", result.name, result.outcome);
+            }
+        },
+    );
+    let batch_done = report
+        .items
+        .iter()
+        .filter(|i| matches!(i.outcome, ItemOutcome::Done { .. }))
+        .count();
+    println!(
+        "batch: {batch_done} of {} done in {:?}",
+        report.items.len(),
+        report.wall
+    );
+
+    // 5. A mistake: the diagnostic shows the value as the program gave it.
+    let mut wrong = segmentation(1.0);
+    wrong.param("smooth", "sigma", -1.0);
+    let checked = wrong.check(&registry, &LoadOptions::default());
+    let mistake = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);
+    println!("{mistake}");
+
+    Ok(Summary {
+        smoothed_mean,
+        trials,
+        best_sigma,
+        batch_done,
+        batch_events: events,
+        mistake,
+    })
+}
+
+#[allow(dead_code)]
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let work = std::env::temp_dir().join(format!("mmpipe-embed-{}", std::process::id()));
+    let summary = run(&work)?;
+    let _ = std::fs::remove_dir_all(&work);
+    println!("{summary:#?}");
+    Ok(())
+}
