@@ -187,12 +187,12 @@ fn the_trials_are_charted_beside_the_table() {
         "symbols.threshold.fraction_of_max",
         "score.delta_p",
         "mgt:",
-        "best: 0.4",
+        "best: 0.2",
     ] {
         assert!(svg.contains(label), "`{label}` missing from the chart");
     }
-    // One dot per trial (the mgt sweep has 12), in the trials' colour.
-    assert_eq!(svg.matches("r=\"4\" opacity=\"1\" fill=\"#1F77B4\"").count(), 12);
+    // One dot per trial (the mgt sweep has 18), in the trials' colour.
+    assert_eq!(svg.matches("r=\"4\" opacity=\"1\" fill=\"#1F77B4\"").count(), 18);
     let png = crate::support::digest(&dir.join("mgt-trials.png"));
     assert!(png.contains(" 800x500 "), "{png}");
 }

@@ -9,6 +9,7 @@
 //! lets running operators finish, and the summary says what finished.
 
 use crate::report;
+use mmpipe_host::diagnostic::counted;
 use mmpipe_host::modes::batch::{self, BatchOptions, Item, ItemOutcome, ItemResult};
 use mmpipe_host::modes::Progress;
 use mmpipe_host::{LoadOptions, Registry, Runtime};
@@ -76,10 +77,10 @@ pub fn run(
     bar.finish_and_clear();
     let failed = done.failed();
     println!(
-        "batch: {} of {} inputs done ({} files in {}), {} failed, {} not run",
+        "batch: {} of {} done ({} in {}), {} failed, {} not run",
         done.done(),
-        done.items.len(),
-        done.files(),
+        counted(done.items.len(), "input"),
+        counted(done.files(), "file"),
         report::display_path(output),
         failed.len(),
         done.cancelled()
@@ -95,6 +96,19 @@ pub fn run(
     }
     if !failed.is_empty() {
         println!("failed: {}", failed.join(", "));
+    }
+    let at_edge = done.at_edge();
+    if let Some((_, first)) = at_edge.first() {
+        let names: Vec<&str> = at_edge.iter().map(|(n, _)| *n).collect();
+        eprintln!(
+            "warning: in {} of {} the sweep chose an end of its range ({}); \
+             for {}: {}",
+            at_edge.len(),
+            counted(done.done(), "input"),
+            names.join(", "),
+            names[0],
+            first.message()
+        );
     }
     if done.ok() {
         ExitCode::SUCCESS

@@ -143,7 +143,14 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
         eprintln!("wrote {}", report::display_path(&path));
     }
     print!("{md}");
-    println!("\n{} pairs measured, {} skipped.", found.measured, found.skipped);
+    println!(
+        "\n{} measured, {} skipped.",
+        mmpipe_host::diagnostic::counted(found.measured, "pair"),
+        found.skipped
+    );
+    if let Some(edge) = found.edge() {
+        eprintln!("warning: {}", edge.message());
+    }
     if let (Some(value), Some(set)) = (found.best_value(), found.best_override()) {
         let value = match value {
             mmpipe_plugin_api::Value::Str(s) => s.clone(),

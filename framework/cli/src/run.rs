@@ -163,6 +163,9 @@ pub fn run(args: &RunArgs, global: &Global, color: bool) -> ExitCode {
                     println!("wrote {}", report::display_path(f));
                 }
             }
+            if let Some(edge) = out.sweep.as_ref().and_then(|s| s.edge()) {
+                eprintln!("warning: {}", edge.message());
+            }
             if *profile {
                 eprint!("{}", mmpipe_report::output::profile_table(&out, rt.threads()));
             }

@@ -68,6 +68,15 @@ pub enum RunError {
     /// The run was cancelled.
     #[error("cancelled")]
     Cancelled,
+    /// A file the run writes besides its operators' (a sweep's trials
+    /// table or chart) could not be written.
+    #[error("cannot write {}: {reason}", path.display())]
+    OutputFile {
+        /// The file.
+        path: PathBuf,
+        /// The system's reason.
+        reason: String,
+    },
     /// An output folder could not be created (before anything ran).
     #[error("cannot create output folder {}: {reason}", path.display())]
     OutputFolder {

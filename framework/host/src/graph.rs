@@ -8,6 +8,7 @@
 
 use crate::diagnostic::Span;
 use crate::loader::OpHandle;
+pub use crate::outcome::Limits;
 use mmpipe_plugin_api::{PixelFormat, Value};
 use std::path::PathBuf;
 
@@ -104,6 +105,9 @@ pub struct Sweep {
     pub keep_all: bool,
     /// More columns of the trials table.
     pub columns: Vec<SweepColumn>,
+    /// The swept column's declared bounds (from the operator's schema), so
+    /// that a best value on a bound is not reported as an edge to widen.
+    pub limits: Limits,
 }
 
 /// A column of a sweep's trials table beyond the value and the metric.
@@ -161,6 +165,11 @@ impl Graph {
             })
             .filter_map(|p| p.parent().map(PathBuf::from))
             .collect();
+        // A sweep's trials table and chart go to the output folder itself,
+        // whether or not any node saves a file.
+        if self.sweep.is_some() {
+            dirs.push(self.output_dir.clone());
+        }
         dirs.sort();
         dirs.dedup();
         dirs

@@ -25,8 +25,8 @@
 use crate::data::Data;
 use crate::exec::{Job, PartOutput, RunError, Runtime};
 use crate::graph::{Goal, Graph, Sweep};
+pub use crate::outcome::{EdgeSide, Limits, RangeEdge, SweepReport, Trial};
 use crate::outcome::{NodeTiming, RunOutput};
-pub use crate::outcome::{SweepReport, Trial};
 use mmpipe_plugin_api::Value;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -295,6 +295,7 @@ fn run_with(
         columns: sweep.columns.iter().map(|c| c.name.clone()).collect(),
         trials,
         best: best.as_ref().map(|(i, _, _)| *i),
+        limits: sweep.limits,
     };
     let Some(sink) = sink else {
         let mut out = PartOutput {

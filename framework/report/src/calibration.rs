@@ -54,6 +54,9 @@ pub fn markdown(c: &Calibration) -> String {
         }
         md.push('\n');
     }
+    if let Some(edge) = c.edge() {
+        let _ = writeln!(md, "\n**Edge of the range:** {}.", edge.message());
+    }
     md
 }
 
@@ -67,6 +70,7 @@ mod tests {
     #[test]
     fn tables_show_overall_and_group_means() {
         let c = Calibration {
+            limits: Default::default(),
             column: "fraction_of_max".into(),
             metric: "score.delta_p".into(),
             goal: Goal::Minimize,
@@ -98,7 +102,9 @@ mod tests {
         assert_eq!(
             markdown(&c),
             "| fraction_of_max | mean score.delta_p (all, n = 3) | em (n = 2) |\n|---|---|---|\n\
-             | **0.5** | **1.2500** | 1.5000 |\n| 0.7 | — | — |\n"
+             | **0.5** | **1.2500** | 1.5000 |\n| 0.7 | — | — |\n\n\
+             **Edge of the range:** fraction_of_max = 0.5 is the lowest value tried: \
+             the best may lie below it; widen the range to 0.3 or further.\n"
         );
     }
 }

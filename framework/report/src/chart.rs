@@ -18,7 +18,7 @@
 
 use crate::table::value_text;
 use mmpipe_host::graph::{Goal, Graph, Sweep};
-use mmpipe_host::sweep::SweepReport;
+use mmpipe_host::sweep::{EdgeSide, SweepReport};
 use mmpipe_plugin_api::Value;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::prelude::*;
@@ -36,6 +36,8 @@ const FAMILY: &str = "sans-serif";
 const LINE: RGBColor = RGBColor(31, 119, 180);
 const BEST: RGBColor = RGBColor(214, 39, 40);
 const FAILED: RGBColor = RGBColor(120, 120, 120);
+/// The note that the best value is an end of the range.
+const EDGE: RGBColor = RGBColor(196, 94, 0);
 const GRID: RGBColor = RGBColor(225, 225, 225);
 
 /// The texts around a chart.
@@ -318,11 +320,22 @@ fn draw<DB: DrawingBackend>(
             (12, Pos::new(HPos::Left, VPos::Bottom))
         };
         let style = (FAMILY, 14).into_font().color(&BEST).pos(anchor);
+        // At an end of the range, say so under the note: the optimum may
+        // lie outside what was tried.
+        let edge = report.edge().map(|e| match e.side {
+            EdgeSide::Lowest => format!("lowest value tried: widen below {}", e.value),
+            EdgeSide::Highest => format!("highest value tried: widen above {}", e.value),
+        });
+        let edge_style = (FAMILY, 13)
+            .into_font()
+            .color(&EDGE)
+            .pos(Pos::new(anchor.h_pos, VPos::Top));
         chart
             .draw_series(std::iter::once(
                 EmptyElement::at((x, m))
                     + Circle::new((0, 0), 9, BEST.stroke_width(2))
-                    + Text::new(text, (dx, -10), style),
+                    + Text::new(text, (dx, -10), style)
+                    + Text::new(edge.unwrap_or_default(), (dx, 10), edge_style),
             ))
             .map_err(err)?
             .label("best")
@@ -365,6 +378,7 @@ mod tests {
 
     fn numeric_report() -> SweepReport {
         SweepReport {
+            limits: Default::default(),
             column: "fraction_of_max".into(),
             metric: "score.delta_p".into(),
             goal: Goal::Minimize,
@@ -405,6 +419,23 @@ mod tests {
         // Numeric ticks at round values, labelled without float noise.
         assert!(svg.contains("\n0.60\n"), "{svg}");
         assert!(!svg.contains("0000001"));
+    }
+
+    #[test]
+    fn issue_16_the_chart_says_when_the_best_is_at_an_end_of_the_range() {
+        let inside = svg(&numeric_report(), &labels()).unwrap();
+        assert!(!inside.contains("value tried"));
+        let mut low = numeric_report();
+        low.best = Some(0);
+        let svg_low = svg(&low, &labels()).unwrap();
+        assert!(
+            svg_low.contains("lowest value tried: widen below 0.4"),
+            "{svg_low}"
+        );
+        let mut high = numeric_report();
+        high.best = Some(4);
+        let svg_high = svg(&high, &labels()).unwrap();
+        assert!(svg_high.contains("highest value tried: widen above 0.8"));
     }
 
     #[test]

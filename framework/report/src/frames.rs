@@ -2,6 +2,7 @@
 //! its `--json` document, the per-node profile over the frames, and the
 //! buffer pool's counters.
 
+use mmpipe_host::diagnostic::counted;
 use mmpipe_host::modes::frames::{FrameOutcome, FramesProfile, FramesReport};
 use mmpipe_host::PoolStats;
 use std::fmt::Write as _;
@@ -13,14 +14,6 @@ fn ms(d: Duration) -> f64 {
 
 fn mib(bytes: u64) -> f64 {
     bytes as f64 / (1024.0 * 1024.0)
-}
-
-fn plural(n: usize) -> &'static str {
-    if n == 1 {
-        ""
-    } else {
-        "s"
-    }
 }
 
 /// The line about buffer reuse (`-v`).
@@ -63,10 +56,10 @@ pub fn summary(report: &FramesReport, output: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "frames: {} of {} done ({} files in {output}), {} failed, {} not run",
+        "frames: {} of {} done ({} in {output}), {} failed, {} not run",
         report.done(),
         report.frames.len(),
-        report.files(),
+        counted(report.files(), "file"),
         failed.len(),
         report.not_run()
     );
@@ -76,13 +69,12 @@ pub fn summary(report: &FramesReport, output: &str) -> String {
     }
     let _ = writeln!(
         s,
-        "time: {:.3} s, {:.2} frames/s; per frame mean {:.3} ms, median {:.3} ms ({} thread{})",
+        "time: {:.3} s, {:.2} frames/s; per frame mean {:.3} ms, median {:.3} ms ({})",
         report.total.as_secs_f64(),
         report.fps(),
         ms(report.mean()),
         ms(report.median()),
-        report.threads,
-        plural(report.threads)
+        counted(report.threads, "thread")
     );
     s
 }
@@ -153,12 +145,7 @@ pub fn profile_table(profile: &FramesProfile, threads: usize) -> String {
         .max(4);
     let op_width = profile.nodes.iter().map(|r| r.op.len()).max().unwrap_or(2).max(2);
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "profile over {} frame{}:",
-        profile.frames,
-        plural(profile.frames)
-    );
+    let _ = writeln!(s, "profile over {}:", counted(profile.frames, "frame"));
     let _ = writeln!(
         s,
         "{:<width$}  {:<op_width$}  {:>10}  {:>10}  {:>10}  {:>6}",
@@ -178,9 +165,9 @@ pub fn profile_table(profile: &FramesProfile, threads: usize) -> String {
     }
     let _ = writeln!(
         s,
-        "total {:.3} ms over the frames on {threads} thread{}",
+        "total {:.3} ms over the frames on {}",
         ms(profile.total),
-        plural(threads)
+        counted(threads, "thread")
     );
     s
 }

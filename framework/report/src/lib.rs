@@ -45,13 +45,18 @@ pub struct WriteError {
 /// Writes the outputs of `graph`'s sweep into its output folder: the trials
 /// table as `<table>.csv` and `<table>.md`, then its chart as
 /// `<table>.svg` and `<table>.png`, each atomically, and returns their
-/// paths in that order. Stops at the first file that cannot be written.
+/// paths in that order, creating the folder if needed. Stops at the first
+/// file that cannot be written.
 /// A graph without a sweep has no outputs.
 pub fn write_sweep_outputs(graph: &Graph, report: &SweepReport) -> Result<Vec<PathBuf>, WriteError> {
     let Some(sweep) = &graph.sweep else {
         return Ok(Vec::new());
     };
     let path = |ext: &str| graph.output_dir.join(format!("{}.{ext}", sweep.table));
+    std::fs::create_dir_all(&graph.output_dir).map_err(|e| WriteError {
+        path: path("csv"),
+        reason: format!("its folder {} cannot be created: {e}", graph.output_dir.display()),
+    })?;
     let write = |path: PathBuf, bytes: Result<Vec<u8>, String>| {
         bytes
             .and_then(|b| write_atomic(&path, &b).map_err(|e| e.to_string()))
@@ -74,7 +79,7 @@ pub struct SweepFiles;
 
 impl SweepSink for SweepFiles {
     fn trials_done(&self, graph: &Graph, report: &SweepReport) -> Result<Vec<PathBuf>, RunError> {
-        write_sweep_outputs(graph, report).map_err(|e| RunError::OutputFolder {
+        write_sweep_outputs(graph, report).map_err(|e| RunError::OutputFile {
             path: e.path,
             reason: e.reason,
         })

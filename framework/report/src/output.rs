@@ -53,6 +53,12 @@ pub fn json(out: &RunOutput) -> serde_json::Value {
             "column": s.column,
             "metric": s.metric,
             "best": s.best,
+            // `"lowest"`/`"highest"` when the best value is an end of the
+            // values tried, else null.
+            "edge": s.edge().map(|e| match e.side {
+                mmpipe_host::sweep::EdgeSide::Lowest => "lowest",
+                mmpipe_host::sweep::EdgeSide::Highest => "highest",
+            }),
             "trials": s.trials.iter().map(|t| serde_json::json!({
                 "value": value_to_json(&t.value),
                 "metric": t.metric,

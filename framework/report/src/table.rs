@@ -8,7 +8,7 @@
 //! aligns columns and adds each trial's wall time and error.
 
 use mmpipe_host::graph::Goal;
-use mmpipe_host::sweep::{SweepReport, Trial};
+use mmpipe_host::sweep::{EdgeSide, SweepReport, Trial};
 use mmpipe_plugin_api::Value;
 use std::fmt::Write as _;
 
@@ -107,7 +107,19 @@ pub fn markdown(report: &SweepReport) -> String {
         }
         None => s.push_str("\nNo trial succeeded.\n"),
     }
+    if let Some(edge) = report.edge() {
+        let _ = writeln!(s, "\n**Edge of the range:** {}.", edge.message());
+    }
     s
+}
+
+/// The mark beside the chosen trial in the terminal table.
+fn best_mark(report: &SweepReport) -> String {
+    match report.edge().map(|e| e.side) {
+        Some(EdgeSide::Lowest) => "  <- best (the lowest value tried)".into(),
+        Some(EdgeSide::Highest) => "  <- best (the highest value tried)".into(),
+        None => "  <- best".into(),
+    }
 }
 
 /// A plain-text table for the terminal, with trial wall times.
@@ -142,7 +154,11 @@ pub fn text(report: &SweepReport) -> String {
     }
     s.push('\n');
     for (i, t) in report.trials.iter().enumerate() {
-        let mark = if Some(i) == report.best { "  <- best" } else { "" };
+        let mark = if Some(i) == report.best {
+            best_mark(report)
+        } else {
+            String::new()
+        };
         let _ = write!(
             s,
             "{:<width$}  {:>12}  {:>9.1}",
@@ -175,6 +191,7 @@ mod tests {
             columns: vec![column],
         };
         SweepReport {
+            limits: Default::default(),
             column: "se".into(),
             metric: "s.m".into(),
             goal: Goal::Minimize,
@@ -216,5 +233,52 @@ mod tests {
         assert_eq!(lines[0], "se                 s.m    wall ms  p.status");
         assert!(lines[2].ends_with("  <- best"), "{text}");
         assert!(lines[4].trim_start().starts_with("metric s.m is NaN"), "{text}");
+    }
+
+    fn numeric(best: usize) -> SweepReport {
+        let trial = |x: f64| Trial {
+            value: Value::Float(x),
+            metric: Some(x),
+            wall: Duration::ZERO,
+            error: None,
+            columns: vec![],
+        };
+        SweepReport {
+            limits: Default::default(),
+            column: "fraction_of_max".into(),
+            metric: "score.delta_p".into(),
+            goal: Goal::Minimize,
+            columns: vec![],
+            trials: vec![trial(0.4), trial(0.45), trial(0.5)],
+            best: Some(best),
+        }
+    }
+
+    #[test]
+    fn issue_16_tables_say_when_the_best_is_at_an_end_of_the_range() {
+        let low = numeric(0);
+        assert!(
+            markdown(&low).ends_with(
+                "\n**Edge of the range:** fraction_of_max = 0.4 is the lowest value tried: \
+                 the best may lie below it; widen the range to 0.35 or further.\n"
+            ),
+            "{}",
+            markdown(&low)
+        );
+        assert!(text(&low)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .ends_with("<- best (the lowest value tried)"));
+        let high = numeric(2);
+        assert!(markdown(&high).contains("widen the range to 0.55 or further"));
+        assert!(text(&high)
+            .lines()
+            .nth(3)
+            .unwrap()
+            .ends_with("<- best (the highest value tried)"));
+        let inside = numeric(1);
+        assert!(!markdown(&inside).contains("Edge"));
+        assert!(text(&inside).lines().nth(2).unwrap().ends_with("  <- best"));
     }
 }

@@ -18,7 +18,7 @@ use crate::builder::PipelineSource;
 use crate::exec::{RunError, Runtime};
 use crate::loader::Registry;
 use crate::modes::progress::{OnProgress, Progress};
-use crate::sweep::SweepSink;
+use crate::sweep::{RangeEdge, SweepSink};
 use crate::validate::LoadOptions;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -167,6 +167,9 @@ pub enum ItemOutcome {
     Done {
         /// Files written, in the order written.
         files: Vec<PathBuf>,
+        /// When the pipeline has a sweep whose best value was an end of its
+        /// range (see [`RangeEdge`]).
+        edge: Option<RangeEdge>,
     },
     /// The item did not validate or its run failed; why, as one line.
     Failed(String),
@@ -225,10 +228,22 @@ impl BatchReport {
         self.items
             .iter()
             .map(|i| match &i.outcome {
-                ItemOutcome::Done { files } => files.len(),
+                ItemOutcome::Done { files, .. } => files.len(),
                 _ => 0,
             })
             .sum()
+    }
+
+    /// Names of the items whose sweep chose an end of its range, with the
+    /// edge, sorted by name.
+    pub fn at_edge(&self) -> Vec<(&str, &RangeEdge)> {
+        self.items
+            .iter()
+            .filter_map(|i| match &i.outcome {
+                ItemOutcome::Done { edge: Some(e), .. } => Some((i.name.as_str(), e)),
+                _ => None,
+            })
+            .collect()
     }
 
     /// Whether every item was done.
@@ -332,7 +347,10 @@ fn run_item(
         );
     };
     match rt.run_with(&graph, sweep_sink) {
-        Ok(out) => ItemOutcome::Done { files: out.files },
+        Ok(out) => ItemOutcome::Done {
+            edge: out.sweep.as_ref().and_then(|s| s.edge()),
+            files: out.files,
+        },
         Err(errors) if errors.iter().any(|e| matches!(e, RunError::Cancelled)) => ItemOutcome::Cancelled,
         Err(errors) => ItemOutcome::Failed(
             errors

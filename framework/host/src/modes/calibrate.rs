@@ -212,6 +212,8 @@ pub struct Calibration {
     pub param: String,
     /// The swept values.
     pub values: Vec<Value>,
+    /// The swept column's declared bounds.
+    pub limits: crate::outcome::Limits,
     /// Every pair, in order.
     pub pairs: Vec<PairResult>,
     /// Pairs measured.
@@ -239,6 +241,12 @@ impl Calibration {
     /// The best value, when a pair was measured.
     pub fn best_value(&self) -> Option<&Value> {
         self.best.map(|b| &self.values[b])
+    }
+
+    /// Whether the best value is the lowest or highest one tried.
+    pub fn edge(&self) -> Option<crate::outcome::RangeEdge> {
+        let values: Vec<&Value> = self.values.iter().collect();
+        crate::outcome::RangeEdge::find(&self.column, &values, self.best?, self.limits)
     }
 
     /// The override that applies the best value
@@ -377,6 +385,7 @@ pub fn run(
         node: graph.nodes[sweep.node].id.clone(),
         param: sweep.param.clone(),
         values: sweep.values.clone(),
+        limits: sweep.limits,
         measured: used.len(),
         skipped: results.len() - used.len(),
         pairs: results,

@@ -7,6 +7,7 @@ use crate::codes::Code;
 use crate::diagnostic::{did_you_mean, Problem, Span};
 use crate::document::{self, Document, SKind, SValue};
 use crate::graph::{Goal, Graph, Sweep, SweepColumn};
+use crate::outcome::Limits;
 use mmpipe_plugin_api::{ParamType, PortKind, Value};
 
 impl Checker<'_> {
@@ -249,6 +250,7 @@ impl Checker<'_> {
             table,
             keep_all,
             columns,
+            limits: column_limits(&spec.ty, variant),
         })
     }
 
@@ -521,4 +523,20 @@ pub(super) fn check_metric_depends_on_sweep(graph: &Graph, doc: &Document, probl
             .with_help("choose a scalar output downstream of the swept parameter"),
         );
     }
+}
+
+/// The declared bounds of a swept parameter, or of the swept variant of a
+/// choice parameter.
+fn column_limits(ty: &ParamType, variant: Option<&str>) -> Limits {
+    let (min, max) = match ty {
+        ParamType::Float { min, max, .. } => (*min, *max),
+        ParamType::Int { min, max, .. } => (min.map(|m| m as f64), max.map(|m| m as f64)),
+        ParamType::Choice(variants) => variants
+            .iter()
+            .find(|v| Some(v.name.as_str()) == variant)
+            .and_then(|v| v.value)
+            .unwrap_or((None, None)),
+        _ => (None, None),
+    };
+    Limits { min, max }
 }
