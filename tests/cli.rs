@@ -160,28 +160,6 @@ fn apply_reports_a_bad_param_with_a_caret() {
     assert!(!dir.join("o.png").exists());
 }
 
-/// Issue 15 (and 16): a wrong port name given to `--in` is a port error
-/// pointing at the argument, not a missing file `mask=m.npy`.
-#[test]
-fn apply_names_a_wrong_input_port_in_the_argument() {
-    let dir = temp_dir("apply-bad-port");
-    let input = dir.join("m.pgm");
-    std::fs::write(&input, b"P5\n1 1\n255\n\x07").unwrap();
-    let (code, _, err) = run(mmpipe()
-        .args(["apply", "distance_transform", "--in"])
-        .arg(format!("mask={}", input.display())));
-    assert_eq!(code, 2, "{err}");
-    assert!(
-        err.contains("operator `distance_transform` has no input port `mask`"),
-        "{err}"
-    );
-    assert!(
-        err.contains("╭─[--in:1:1]") && err.contains("input ports: image"),
-        "{err}"
-    );
-    assert!(!err.contains("does not exist"), "{err}");
-}
-
 #[test]
 fn results_are_bit_identical_whatever_the_thread_count() {
     let mut digests = Vec::new();

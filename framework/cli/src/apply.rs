@@ -63,6 +63,23 @@ fn path_value(file: &str, span: mmpipe_host::diagnostic::Span) -> SValue {
     }
 }
 
+/// `--in PORT=FILE` named a port the operator does not have.
+fn unknown_input_port(schema: &mmpipe_plugin_api::OpSchema, port: &str) -> String {
+    let names: Vec<&str> = schema.inputs.iter().map(|p| p.name.as_str()).collect();
+    if names.is_empty() {
+        return format!("`{}` takes no inputs; drop --in {port}=...", schema.name);
+    }
+    let mut message = format!(
+        "`{}` has no input port `{port}`; its ports: {}",
+        schema.name,
+        names.join(", ")
+    );
+    if let Some(close) = mmpipe_host::diagnostic::did_you_mean(port, names.iter().copied()) {
+        message.push_str(&format!(" (did you mean `{close}`?)"));
+    }
+    message
+}
+
 /// Runs `mmpipe apply`.
 pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -> ExitCode {
     let providers = registry.providers(&args.op);
@@ -101,13 +118,16 @@ pub fn apply(args: &ApplyArgs, registry: &Registry, rt: &Runtime, color: bool) -
                 ));
             }
         };
-        if let Some(port_spec) = schema.input_index(&port).map(|i| &schema.inputs[i]) {
-            if !is_image(port_spec) {
-                return report::usage_error(&format!(
-                    "input `{port}` of `{node}` takes {}, which cannot be read from a file",
-                    port_spec.kind.describe()
-                ));
-            }
+        // A port that does not exist is the whole story: checking the rest
+        // would add an unconnected port and a file `mask=m.npy` to it.
+        let Some(port_spec) = schema.input_index(&port).map(|i| &schema.inputs[i]) else {
+            return report::usage_error(&unknown_input_port(schema, &port));
+        };
+        if !is_image(port_spec) {
+            return report::usage_error(&format!(
+                "input `{port}` of `{node}` takes {}, which cannot be read from a file",
+                port_spec.kind.describe()
+            ));
         }
         let load = format!("input_{port}");
         p.node_at(&load, "load", port_span);

@@ -153,7 +153,7 @@ pub fn run(req: &FramesRequest<'_>, registry: &Registry, rt: &Runtime) -> ExitCo
             }
             outcome if req.verbose && !req.json => {
                 let what = match outcome {
-                    FrameOutcome::Done { files, .. } => format!("{} files", files.len()),
+                    FrameOutcome::Done { files, .. } => mmpipe_host::diagnostic::counted(files.len(), "file"),
                     _ => "not run".to_string(),
                 };
                 eprintln!(

@@ -125,19 +125,25 @@ pub fn schema_text(schema: &OpSchema, plugin: &str) -> String {
 pub fn inspect_text(registry: &Registry, op: &str) -> Result<String, String> {
     let providers = registry.providers(op);
     if providers.is_empty() {
+        let dirs: Vec<String> = registry
+            .searched
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect();
         let hint = if registry.ops.is_empty() {
-            let dirs: Vec<String> = registry
-                .searched
-                .iter()
-                .map(|d| d.display().to_string())
-                .collect();
-            format!("no plugins were found; searched: {}", dirs.join(", "))
+            format!(
+                "no plugins were found; searched: {}. Put plugin libraries in one of these, \
+                 or pass --plugin-dir / set MMPIPE_PLUGIN_PATH",
+                dirs.join(", ")
+            )
         } else if let Some(s) = did_you_mean(op, registry.op_names()) {
             format!("did you mean `{s}`?")
         } else {
             format!(
-                "available operators: {}",
-                registry.op_names().collect::<Vec<_>>().join(", ")
+                "available operators: {}; plugins were searched in: {} \
+                 (add folders with --plugin-dir or MMPIPE_PLUGIN_PATH)",
+                registry.op_names().collect::<Vec<_>>().join(", "),
+                dirs.join(", ")
             )
         };
         return Err(format!("unknown operator `{op}`: {hint}"));

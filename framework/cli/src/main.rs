@@ -264,7 +264,11 @@ fn main() -> ExitCode {
             );
             match &checked.graph {
                 Some(graph) => {
-                    println!("{}: ok ({} nodes)", file.display(), graph.nodes.len());
+                    println!(
+                        "{}: ok ({})",
+                        file.display(),
+                        mmpipe_host::diagnostic::counted(graph.nodes.len(), "node")
+                    );
                     ExitCode::SUCCESS
                 }
                 None => report::invalid(&checked.problems),
@@ -276,6 +280,14 @@ fn main() -> ExitCode {
                 println!("{}", inspect::plugins_json(&registry));
             } else {
                 print!("{}", inspect::plugins_text(&registry));
+            }
+            if registry.plugins.is_empty() {
+                // Like `which`: nothing found is a failure scripts can test.
+                eprintln!(
+                    "error: no plugins found; put plugin libraries in one of the folders \
+                     searched, or pass --plugin-dir / set MMPIPE_PLUGIN_PATH"
+                );
+                return ExitCode::from(EXIT_RUN_FAILED);
             }
             ExitCode::SUCCESS
         }

@@ -4,6 +4,7 @@
 
 use crate::pipelines::Outcome;
 use crate::{Evaluation, MapResult};
+use mmpipe_host::diagnostic::counted;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -237,15 +238,15 @@ impl Evaluation {
             };
             let _ = writeln!(
                 md,
-                "### `{}`: {} maps, {problems}\n\n{}",
+                "### `{}`: {}, {problems}\n\n{}",
                 shown(&f.dir),
-                f.maps,
+                counted(f.maps, "map"),
                 table(&f.rows)
             );
         }
         let _ = write!(
             md,
-            "planners: {}; land map: se={}, step={}, edge={}; {} problems per map (scenario sample, or seeded pairs with seed {}); threads: {}.\n\n\
+            "planners: {}; land map: se={}, step={}, edge={}; {} per map (scenario sample, or seeded pairs with seed {}); threads: {}.\n\n\
              success = reached the goal, over the problems that have a path; hill_climb has no goal, \
              so it succeeds when its walk passes through the goal, and is measured up to there. \
              unreachable → no_path: pairs the λ = 0 reference proves unreachable, and how many of them the \
@@ -256,7 +257,7 @@ impl Evaluation {
             s.se,
             s.step,
             s.edge.as_str(),
-            s.per_map,
+            counted(s.per_map, "problem"),
             s.seed,
             self.threads,
         );
