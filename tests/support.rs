@@ -33,17 +33,19 @@ pub fn run(cmd: &mut Command) -> (i32, String, String) {
     )
 }
 
-/// The shared data folder beside the repository, or `None` after a loud
-/// warning naming the test that cannot check anything without it.
+/// The shared data folder beside the repository, or `None` after saying,
+/// where the default test output shows it, that `test` checks nothing.
+///
+/// `MMPIPE_SHARED_DIR` names another folder (the test of that warning
+/// points it at one that does not exist).
 pub fn shared(test: &str) -> Option<PathBuf> {
-    let dir = repo().join("../shared");
+    let dir = std::env::var_os("MMPIPE_SHARED_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("../shared"));
     if dir.join("fixtures/cases.json").is_file() {
         Some(dir)
     } else {
-        eprintln!(
-            "\n!!!!!!!! WARNING: {} is missing: `{test}` checks NOTHING !!!!!!!!\n",
-            dir.display()
-        );
+        mmpipe_plugin_api::testing::missing_data(test, &dir);
         None
     }
 }

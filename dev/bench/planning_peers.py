@@ -837,8 +837,15 @@ def write_report(args, root: Path, lm: Optional[LandmapResult], fr: Optional[Fra
             L += per_map_lines(asr)
     L.append("")
     out = Path(args.out) if args.out else root / "docs/benchmarks-planning.md"
+    # Sections measured by hand (before/after figures of one change) follow
+    # this marker and are kept as they are.
+    if out.exists() and KEPT_MARKER in out.read_text():
+        L.append(out.read_text()[out.read_text().index(KEPT_MARKER):].rstrip("\n") + "\n")
     out.write_text("\n".join(L))
     log(f"wrote {out}")
+
+
+KEPT_MARKER = "<!-- kept by planning_peers.py: hand-measured sections below -->"
 
 
 def per_map_lines(asr: AstarResult) -> list[str]:

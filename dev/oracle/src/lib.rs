@@ -29,9 +29,9 @@ pub struct Fixtures {
 }
 
 impl Fixtures {
-    /// Reads `cases.json`. When the fixtures are missing, prints a warning
-    /// that `skipped` (what the caller will not test) is skipped and returns
-    /// `None`. Panics when `cases.json` is there but malformed: that is a
+    /// Reads `cases.json`. When the fixtures are missing, says that the
+    /// test named `skipped` checks nothing
+    /// ([`mmpipe_plugin_api::testing::missing_data`]) and returns `None`. Panics when `cases.json` is there but malformed: that is a
     /// broken checkout, not a missing one.
     pub fn open(skipped: &str) -> Option<Fixtures> {
         Self::open_in(Path::new(FIXTURES), skipped)
@@ -40,10 +40,7 @@ impl Fixtures {
     /// [`Fixtures::open`] for the fixtures in `dir`.
     pub fn open_in(dir: &Path, skipped: &str) -> Option<Fixtures> {
         let Ok(text) = std::fs::read_to_string(dir.join("cases.json")) else {
-            eprintln!(
-                "WARNING: oracle fixtures not found at {}; skipping {skipped}",
-                dir.display()
-            );
+            mmpipe_plugin_api::testing::missing_data(skipped, dir);
             return None;
         };
         let mut doc: Json = serde_json::from_str(&text).expect("cases.json is valid JSON");

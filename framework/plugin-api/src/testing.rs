@@ -407,6 +407,38 @@ pub fn run<O: Operator>(
     Ok(out)
 }
 
+/// The environment variable naming a file where [`missing_data`] also
+/// appends one line per test, so that a test script can sum them up at
+/// the end of its run.
+pub const MISSING_DATA_LOG: &str = "MMPIPE_MISSING_DATA_LOG";
+
+/// Says that `test` checked nothing because the data at `path` is missing.
+///
+/// Tests that read data which is not part of the repository (third-party
+/// images, benchmark maps) pass without checking when it is absent, and
+/// must not do so silently. The harness captures what a test prints with
+/// `println!` and `eprintln!` and shows it only for failed tests, so this
+/// writes to the process's standard error directly, where the default
+/// output of `cargo test` shows it; and when [`MISSING_DATA_LOG`] names a
+/// file, it appends `test<TAB>path` to it.
+pub fn missing_data(test: &str, path: &std::path::Path) {
+    use std::io::Write as _;
+    let line = format!(
+        "warning: {} is missing: test {test} checked nothing\n",
+        path.display()
+    );
+    // Not `eprintln!`: that is captured.
+    let _ = std::io::stderr().lock().write_all(line.as_bytes());
+    if let Some(log) = std::env::var_os(MISSING_DATA_LOG) {
+        let entry = format!("{test}\t{}\n", path.display());
+        // One write of a short line with O_APPEND: lines from parallel
+        // tests and processes do not interleave.
+        if let Ok(mut file) = std::fs::OpenOptions::new().create(true).append(true).open(log) {
+            let _ = file.write_all(entry.as_bytes());
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -55,7 +55,7 @@ fn run_delta_p_case(fx: &Fixtures, case: &Json) -> Result<f64, String> {
 
 #[test]
 fn oracle_cases() {
-    let Some(fx) = Fixtures::open("the distance_transform / delta_p fixture tests") else {
+    let Some(fx) = Fixtures::open("distance::fixtures::oracle_cases") else {
         return;
     };
     let mut failures = Vec::new();

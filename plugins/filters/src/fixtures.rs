@@ -24,7 +24,7 @@ fn run_case(fx: &Fixtures, case: &Json) -> Result<f64, String> {
 
 #[test]
 fn oracle_cases() {
-    let Some(fx) = Fixtures::open("the gaussian fixture tests") else {
+    let Some(fx) = Fixtures::open("filters::fixtures::oracle_cases") else {
         return;
     };
     let mut ran = 0;

@@ -458,7 +458,7 @@ fn loads_the_fixture_npy() {
         "/../../../shared/fixtures/inputs/grabcut_106024_smooth.npy"
     ));
     if !path.exists() {
-        eprintln!("WARNING: {} not found; skipping", path.display());
+        mmpipe_plugin_api::testing::missing_data("io::loads_the_fixture_npy", &path);
         return;
     }
     let out = load(&path, &[]).unwrap();

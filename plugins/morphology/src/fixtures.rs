@@ -57,7 +57,7 @@ fn run_case(fx: &Fixtures, case: &Json, route: Route) -> Result<f64, String> {
 
 #[test]
 fn oracle_cases() {
-    let Some(fx) = Fixtures::open("the erode / dilate / gradient / laplacian fixture tests") else {
+    let Some(fx) = Fixtures::open("morphology::fixtures::oracle_cases") else {
         return;
     };
     let mut ran = 0;

@@ -96,7 +96,7 @@ fn run_planner(fx: &Fixtures, case: &Json) -> Result<(), String> {
 
 #[test]
 fn oracle_cases() {
-    let Some(fx) = Fixtures::open("the landmap and weighted_planner fixture tests") else {
+    let Some(fx) = Fixtures::open("planning::fixtures::oracle_cases") else {
         return;
     };
     let (mut landmaps, mut planners) = (0, 0);

@@ -91,10 +91,8 @@ fn check_map(map_path: &Path, all: bool) -> Result<(usize, usize, f64), String> 
 fn check_family(family: &str) {
     let dir = Path::new(MAPS).join(family);
     let Ok(entries) = std::fs::read_dir(&dir) else {
-        eprintln!(
-            "WARNING: benchmark maps not found at {}; skipping the {family} scenario checks",
-            dir.display()
-        );
+        let test = format!("planning::scen_tests::scen_{family}");
+        mmpipe_plugin_api::testing::missing_data(&test, &dir);
         return;
     };
     let mut maps: Vec<PathBuf> = entries

@@ -4,15 +4,12 @@ use mmpipe_plugin_api::{schema_of, ErrorKind, OwnedImage, ParamEnum, ParamType, 
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
-fn fixtures() -> Option<PathBuf> {
+fn fixtures(test: &str) -> Option<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/fixtures");
     if dir.join("cases.json").is_file() {
         Some(dir)
     } else {
-        eprintln!(
-            "\n!!!!!!!! WARNING: {} is missing: segmentation fixture tests check NOTHING !!!!!!!!\n",
-            dir.display()
-        );
+        testing::missing_data(test, &dir);
         None
     }
 }
@@ -46,7 +43,9 @@ fn read_npy_f32(path: &Path) -> Image<f32> {
 
 #[test]
 fn symbol_map_fixture_cases() {
-    let Some(dir) = fixtures() else { return };
+    let Some(dir) = fixtures("segmentation::tests::symbol_map_fixture_cases") else {
+        return;
+    };
     let cases: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("cases.json")).unwrap()).unwrap();
     let mut checked = 0;
@@ -96,7 +95,9 @@ fn symbol_map_fixture_cases() {
 /// The fixtures' ideal edge maps are the inner boundaries of their masks.
 #[test]
 fn boundary_matches_the_fixture_boundaries() {
-    let Some(dir) = fixtures() else { return };
+    let Some(dir) = fixtures("segmentation::tests::boundary_matches_the_fixture_boundaries") else {
+        return;
+    };
     let mut checked = 0;
     for entry in std::fs::read_dir(dir.join("inputs")).unwrap() {
         let path = entry.unwrap().path();
