@@ -15,6 +15,7 @@ mod guide;
 mod hostile;
 mod landmap;
 mod limits;
+mod newcomer;
 mod pipelines;
 mod planning;
 mod plugins;
