@@ -39,10 +39,17 @@ impl Fixtures {
 
     /// [`Fixtures::open`] for the fixtures in `dir`.
     pub fn open_in(dir: &Path, skipped: &str) -> Option<Fixtures> {
-        let Ok(text) = std::fs::read_to_string(dir.join("cases.json")) else {
+        let found = Self::read(dir);
+        if found.is_none() {
             mmpipe_plugin_api::testing::missing_data(skipped, dir);
-            return None;
-        };
+        }
+        found
+    }
+
+    /// The fixtures in `dir`, or `None` when its `cases.json` is missing
+    /// (without saying so: [`Fixtures::open_in`] does).
+    fn read(dir: &Path) -> Option<Fixtures> {
+        let text = std::fs::read_to_string(dir.join("cases.json")).ok()?;
         let mut doc: Json = serde_json::from_str(&text).expect("cases.json is valid JSON");
         let Json::Array(cases) = doc["cases"].take() else {
             panic!("cases.json has a `cases` list");
@@ -305,8 +312,9 @@ mod tests {
     }
 
     #[test]
-    fn missing_fixtures_are_reported_and_skipped() {
-        assert!(Fixtures::open_in(Path::new("/nonexistent/fixtures"), "these tests").is_none());
+    fn missing_fixtures_are_none() {
+        // (That they are also reported is tested where it shows: tests/newcomer.rs.)
+        assert!(Fixtures::read(Path::new("/nonexistent/fixtures")).is_none());
     }
 
     #[test]
