@@ -423,6 +423,50 @@ fn vertical_sweeps<S: Sample, const FMA: bool>(
     }
 }
 
+/// Vertical pass in the order of [`vertical_tile`]: `acc[x] = Σ_{j=0}^{2r}
+/// w_{|j−r|}·X(y − r + j)`, top to bottom, starting from 0, for a row with
+/// every source row inside the image or mapped into it. A row of a tiled
+/// sample type computed alone gets the same bits as in a tile.
+#[inline(always)]
+fn vertical_in_tile_order<S: Sample, const FMA: bool>(
+    src: ImageView<'_, S>,
+    y: usize,
+    half: &[f32],
+    border: Border,
+    acc: &mut [f32],
+) {
+    let r = half.len() - 1;
+    let h = src.height();
+    let tap = |j: usize| {
+        let row = border
+            .index(y as isize - r as isize + j as isize, h)
+            .expect("a border that maps into the image");
+        (half[(j as isize - r as isize).unsigned_abs()], src.row(row))
+    };
+    let done = acc.len() - acc.len() % BLOCK;
+    let mut blocks = acc.chunks_exact_mut(BLOCK);
+    for (b, a) in (&mut blocks).enumerate() {
+        let x0 = b * BLOCK;
+        let mut s = [0.0f32; BLOCK];
+        for j in 0..=2 * r {
+            let (wt, row) = tap(j);
+            let p: &[S; BLOCK] = row[x0..x0 + BLOCK].try_into().expect("block");
+            for l in 0..BLOCK {
+                s[l] = madd::<FMA>(wt, p[l].to_f32(), s[l]);
+            }
+        }
+        a.copy_from_slice(&s);
+    }
+    for (x, a) in (done..).zip(blocks.into_remainder()) {
+        let mut s = 0.0f32;
+        for j in 0..=2 * r {
+            let (wt, row) = tap(j);
+            s = madd::<FMA>(wt, row[x].to_f32(), s);
+        }
+        *a = s;
+    }
+}
+
 /// Horizontal pass over a border-extended line (`line[j]` stands for
 /// column `j − r`), [`BLOCK`] outputs at a time in registers.
 #[inline(always)]
@@ -593,7 +637,12 @@ multiversion! {
         debug_assert_eq!(taps.len(), r);
         let acc = &mut line[r..r + w];
         let maps_inside = !matches!(border, Border::Constant(_)) || (y >= r && y + r < h);
-        if maps_inside {
+        if maps_inside && S::TILED && r >= 2 {
+            // A row a tile could have computed: the tile's order of
+            // additions, so that its bits do not depend on where it falls
+            // in its band (a chunked image must equal the whole one).
+            vertical_in_tile_order::<S, FMA>(src, y, half, border, acc);
+        } else if maps_inside {
             let yi = y as isize;
             for (k, t) in (1..).zip(taps.iter_mut()) {
                 let at = |i: isize| border.index(i, h).expect("a border that maps into the image");
@@ -730,6 +779,53 @@ mod tests {
                         let d = (f64::from(a) - e.round()).abs();
                         assert!(d <= 1.0, "{isa:?} σ={sigma} {border:?} #{i}: {a} vs {e}");
                     }
+                }
+            }
+        }
+    }
+
+    /// Issue 17 (dask chunks): an output pixel's bits depend only on the
+    /// input pixels it reads, not on where its row falls in a band or tile,
+    /// so filtering a crop with a halo of r rows and columns gives the
+    /// whole image's bits inside.
+    #[test]
+    fn issue_17_a_crop_with_its_halo_gives_the_whole_images_bits() {
+        let (w, h) = (61, 83);
+        let img = Image::from_fn(w, h, |x, y| noise(y * w + x) * 3.0);
+        let weights = gaussian_weights(2.0, 3.0);
+        let r = weights.len() / 2;
+        let mut whole = Image::<f32>::new(w, h);
+        separable(
+            &Serial,
+            img.view(),
+            &weights,
+            Border::Reflect101,
+            &mut whole.view_mut(),
+        )
+        .unwrap();
+        for (y0, y1) in [(0usize, 29usize), (17, 52), (40, 83), (5, 14)] {
+            let (top, bottom) = (y0.saturating_sub(r), (y1 + r).min(h));
+            let crop = Image::from_fn(w, bottom - top, |x, y| img.pixels()[(top + y) * w + x]);
+            let mut out = Image::<f32>::new(w, bottom - top);
+            separable(
+                &Serial,
+                crop.view(),
+                &weights,
+                Border::Reflect101,
+                &mut out.view_mut(),
+            )
+            .unwrap();
+            for y in y0..y1 {
+                // Rows whose window reaches a cut edge are not the whole's.
+                if (y < top + r && top > 0) || (y + r >= bottom && bottom < h) {
+                    continue;
+                }
+                for x in 0..w {
+                    assert_eq!(
+                        out.pixels()[(y - top) * w + x].to_bits(),
+                        whole.pixels()[y * w + x].to_bits(),
+                        "row {y} column {x} of the crop {y0}..{y1}"
+                    );
                 }
             }
         }
