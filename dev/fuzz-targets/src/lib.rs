@@ -69,6 +69,7 @@ pub fn pipeline(registry: &Registry, data: &[u8]) {
         output_dir: Some(scratch()),
         inputs: Vec::new(),
         sequence: false,
+        given: Vec::new(),
     };
     let checked = load_text("fuzz.toml", text, &scratch(), &options, registry);
     let rendered = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);

@@ -198,6 +198,7 @@ impl PipelineArgs {
             output_dir,
             inputs: self.inputs.clone(),
             sequence: false,
+            given: Vec::new(),
         }
     }
 }

@@ -12,6 +12,8 @@
 //! 4. Run a batch over files, with a progress callback, and read its report.
 //! 5. See what a mistake looks like: the diagnostics point at the value
 //!    given in code.
+//! 6. Give an image held in memory (a camera frame, a numpy array) to a
+//!    pipeline input, as GStreamer's `appsrc` does, instead of a file.
 //!
 //! The test suite runs this example (`tests/embed.rs`), so it stays true.
 
@@ -19,7 +21,8 @@ use mmpipe_host::builder::{PipelineBuilder, PipelineSource, SweepSpec};
 use mmpipe_host::graph::Goal;
 use mmpipe_host::modes::batch::{self, BatchOptions, Item, ItemOutcome};
 use mmpipe_host::modes::Progress;
-use mmpipe_host::{Data, LoadOptions, Registry, Runtime, SearchPath};
+use mmpipe_host::{Data, Given, LoadOptions, Registry, Runtime, SearchPath};
+use mmpipe_plugin_api::PixelFormat;
 use std::path::Path;
 
 /// What the example found, for its test to check.
@@ -37,6 +40,8 @@ pub struct Summary {
     pub batch_events: usize,
     /// The rendered diagnostic of the deliberate mistake.
     pub mistake: String,
+    /// The mean of the scene given in memory and smoothed as in step 2.
+    pub given_mean: f64,
 }
 
 /// A scene, smoothed with `sigma`, binarized by Otsu's method and scored
@@ -64,7 +69,9 @@ fn segmentation(sigma: f64) -> PipelineBuilder {
 /// Runs the example; `work` is a scratch folder for the batch's files.
 pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     // 1. Plugins, and one thread pool for everything that follows.
-    let registry = Registry::load(&SearchPath::standard(&[]));
+    let mut registry = Registry::load(&SearchPath::standard(&[]));
+    // The host's own `given` operator, for step 6.
+    registry.add_given_operator();
     let rt = Runtime::new(Some(2))?;
 
     // 2. One run: its results (the outputs no node reads) come back as
@@ -199,6 +206,53 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     let mistake = mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, false);
     println!("{mistake}");
 
+    // 6. The scene of step 2, made in memory, then given to the smoothing
+    //    pipeline's input `image`: validation is told its format, and the
+    //    run puts the image on the input's node (`input_image`).
+    let mut scene = PipelineBuilder::new("make a scene");
+    scene
+        .node("scene", "scene")
+        .param("scene", "width", 96)
+        .param("scene", "height", 64)
+        .param("scene", "seed", 3);
+    let graph = scene
+        .check(&registry, &LoadOptions::default())
+        .graph
+        .ok_or("valid")?;
+    let out = rt.run(&graph).map_err(|e| format!("{e:?}"))?;
+    let frame = out
+        .results
+        .into_iter()
+        .find(|(_, port, _)| port == "image")
+        .map(|(_, _, value)| value)
+        .ok_or("the scene's image")?;
+    let mut smooth = PipelineBuilder::new("smooth a given image");
+    smooth
+        .node("scene", "scene")
+        .declare_input("image", "scene.image");
+    smooth
+        .node("smooth", "gaussian")
+        .connect("smooth", "image", "scene.image")
+        .param("smooth", "sigma", 1.5);
+    let options = LoadOptions {
+        given: vec![("image".into(), PixelFormat::Gray8)],
+        ..LoadOptions::default()
+    };
+    let graph = smooth.check(&registry, &options).graph.ok_or("valid")?;
+    let mut given = Given::new();
+    given.set(&graph, "input_image", frame)?;
+    let out = rt.run_given(&graph, &given).map_err(|e| format!("{e:?}"))?;
+    let mut given_mean = f64::NAN;
+    for (node, _, value) in &out.results {
+        if let (Data::Image(img), "smooth") = (value, node.as_str()) {
+            if let mmpipe_plugin_api::OwnedImage::Gray8(pixels) = img.to_owned_image() {
+                let sum: f64 = pixels.pixels().iter().map(|&v| f64::from(v)).sum();
+                given_mean = sum / pixels.pixels().len() as f64;
+            }
+        }
+    }
+    println!("given and smoothed: mean {given_mean:.2}");
+
     Ok(Summary {
         smoothed_mean,
         trials,
@@ -206,6 +260,7 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
         batch_done,
         batch_events: events,
         mistake,
+        given_mean,
     })
 }
 

@@ -157,6 +157,23 @@ impl HostImage {
         Some(out)
     }
 
+    /// The bytes of row `y` (width × bytes per pixel, native byte order),
+    /// for programs that copy pixels in from their own arrays.
+    pub fn row_bytes_mut(&mut self, y: usize) -> &mut [u8] {
+        assert!(y < self.height, "row {y} of a {}-row image", self.height);
+        let len = self.width * self.format.bytes_per_pixel();
+        let start = y * self.stride;
+        &mut self.buf.as_mut_slice()[start..start + len]
+    }
+
+    /// The bytes of row `y` (width × bytes per pixel, native byte order).
+    pub fn row_bytes(&self, y: usize) -> &[u8] {
+        assert!(y < self.height, "row {y} of a {}-row image", self.height);
+        let len = self.width * self.format.bytes_per_pixel();
+        let start = y * self.stride;
+        &self.buf.as_slice()[start..start + len]
+    }
+
     /// Pixel format.
     pub fn format(&self) -> PixelFormat {
         self.format

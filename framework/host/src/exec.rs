@@ -281,6 +281,16 @@ impl Job {
             params: vec![None; graph.nodes.len()],
         }
     }
+
+    /// Every node but the `given` ones, whose outputs are the images given.
+    pub fn given(graph: &Graph, given: &crate::given::Given) -> Job {
+        let mut job = Job::all(graph);
+        for (node, port, data) in &given.values {
+            job.active[*node] = false;
+            job.prefilled[*node][*port] = Some(data.clone());
+        }
+        job
+    }
 }
 
 /// What a part of a run produced.

@@ -256,9 +256,16 @@ impl Registry {
     /// Loads every plugin on the search path.
     pub fn load(search: &SearchPath) -> Registry {
         let mut registry = Registry::default();
+        registry.load_dirs(&search.dirs);
+        registry
+    }
+
+    /// Loads every plugin library in `dirs` (in order; a plugin already
+    /// registered, linked or loaded, shadows a later one of the same name).
+    pub fn load_dirs(&mut self, dirs: &[PathBuf]) {
         let mut seen_files = HashSet::new();
-        for dir in &search.dirs {
-            registry.searched.push(dir.clone());
+        for dir in dirs {
+            self.searched.push(dir.clone());
             if !dir.is_dir() {
                 continue;
             }
@@ -266,10 +273,9 @@ impl Registry {
                 if !seen_files.insert(file_identity(&path)) {
                     continue;
                 }
-                registry.load_file(&path);
+                self.load_file(&path);
             }
         }
-        registry
     }
 
     /// Loads one library (used by the search, and by tests).

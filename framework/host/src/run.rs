@@ -17,6 +17,7 @@
 //! [`SweepReport`]: crate::outcome::SweepReport
 
 use crate::exec::{Job, RunError, Runtime};
+use crate::given::Given;
 use crate::graph::{Graph, Plan};
 use crate::outcome::RunOutput;
 use crate::sweep::SweepSink;
@@ -33,6 +34,22 @@ impl Runtime {
     /// once the trials are done; the files the sink reports are listed in
     /// [`RunOutput::files`] where they were written.
     pub fn run_with(&self, graph: &Graph, sweep_sink: &dyn SweepSink) -> Result<RunOutput, Vec<RunError>> {
+        self.run_given_with(graph, &Given::new(), sweep_sink)
+    }
+
+    /// Runs a graph whose `given` nodes take the images of `given` (see
+    /// [`crate::given`]); a sweep's report is returned, not written.
+    pub fn run_given(&self, graph: &Graph, given: &Given) -> Result<RunOutput, Vec<RunError>> {
+        self.run_given_with(graph, given, &())
+    }
+
+    /// [`Runtime::run_given`], handing a sweep's report to `sweep_sink`.
+    pub fn run_given_with(
+        &self,
+        graph: &Graph,
+        given: &Given,
+        sweep_sink: &dyn SweepSink,
+    ) -> Result<RunOutput, Vec<RunError>> {
         let start = Instant::now();
         Plan::new(graph).map_err(|_| vec![RunError::Cycle])?;
         for dir in graph.output_folders() {
@@ -44,9 +61,9 @@ impl Runtime {
             })?;
         }
         if let Some(sweep) = &graph.sweep {
-            return crate::sweep::run(self, graph, sweep, start, sweep_sink);
+            return crate::sweep::run(self, graph, sweep, given, start, sweep_sink);
         }
-        let job = Job::all(graph);
+        let job = Job::given(graph, given);
         let part = self.run_part(graph, &job)?;
         Ok(part.into_output(graph, start))
     }

@@ -24,6 +24,7 @@
 
 use crate::data::Data;
 use crate::exec::{Job, PartOutput, RunError, Runtime};
+use crate::given::Given;
 use crate::graph::{Goal, Graph, Sweep};
 pub use crate::outcome::{EdgeSide, Limits, RangeEdge, SweepReport, Trial};
 use crate::outcome::{NodeTiming, RunOutput};
@@ -147,17 +148,19 @@ pub(crate) fn run(
     rt: &Runtime,
     graph: &Graph,
     sweep: &Sweep,
+    given: &Given,
     start: Instant,
     sink: &dyn SweepSink,
 ) -> Result<RunOutput, Vec<RunError>> {
-    run_with(rt, graph, sweep, start, Some(sink))
+    run_with(rt, graph, sweep, given, start, Some(sink))
 }
 
 /// Runs only the trials of a graph's sweep (parts 1 and 2): nothing is
 /// written. This is what calibration over a data set needs.
 pub fn measure(rt: &Runtime, graph: &Graph) -> Result<SweepReport, Vec<RunError>> {
     let sweep = graph.sweep.as_ref().ok_or_else(Vec::new)?;
-    run_with(rt, graph, sweep, Instant::now(), None).map(|out| out.sweep.expect("a sweep report"))
+    run_with(rt, graph, sweep, &Given::new(), Instant::now(), None)
+        .map(|out| out.sweep.expect("a sweep report"))
 }
 
 /// Runs the sweep; without a sink (measuring), no writer runs.
@@ -165,6 +168,7 @@ fn run_with(
     rt: &Runtime,
     graph: &Graph,
     sweep: &Sweep,
+    given: &Given,
     start: Instant,
     sink: Option<&dyn SweepSink>,
 ) -> Result<RunOutput, Vec<RunError>> {
@@ -190,8 +194,10 @@ fn run_with(
     let mut peak = 0;
 
     // Part 1: upstream, once (without its writers when only measuring).
-    let mut job = Job::all(graph);
-    job.active = (0..n).map(|i| upstream[i] && (write || !writers[i])).collect();
+    let mut job = Job::given(graph, given);
+    job.active = (0..n)
+        .map(|i| upstream[i] && (write || !writers[i]) && !given.has(i))
+        .collect();
     job.keep = ports_read_by(graph, &downstream);
     let part = rt.run_part(graph, &job)?;
     let mut upstream_values = job.prefilled.clone();

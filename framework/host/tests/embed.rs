@@ -42,5 +42,9 @@ fn issue_15_the_embedding_example_runs() {
         "names the value's source:\n{}",
         summary.mistake
     );
+    assert_eq!(
+        summary.given_mean, summary.smoothed_mean,
+        "the scene given in memory is smoothed as the generated one"
+    );
     let _ = std::fs::remove_dir_all(&work);
 }

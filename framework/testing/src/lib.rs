@@ -225,6 +225,7 @@ impl Pipeline {
             output_dir: Some(out.path.clone()),
             inputs: self.inputs.clone(),
             sequence: false,
+            given: Vec::new(),
         };
         let checked = load_file(&file, &options, registry);
         let rendered = render(&checked.problems, &checked.sources, false);

@@ -22,7 +22,7 @@ mod params;
 mod sweep;
 mod wiring;
 
-use overrides::{apply_inputs, apply_sets};
+use overrides::{apply_given, apply_inputs, apply_sets};
 use params::to_value;
 use wiring::{check_cycles, check_formats};
 
@@ -45,6 +45,13 @@ pub struct LoadOptions {
     /// The pipeline runs over a sequence of frames: nodes marked
     /// `frames = false` (and the nodes that need them) are left out.
     pub sequence: bool,
+    /// Named inputs whose images the program gives in memory, with their
+    /// formats: each becomes a node `input_NAME` of the host's `given`
+    /// operator (the registry needs [`Registry::add_given_operator`]), fed
+    /// by [`crate::Given`] at run time.
+    ///
+    /// [`Registry::add_given_operator`]: crate::Registry::add_given_operator
+    pub given: Vec<(String, mmpipe_plugin_api::PixelFormat)>,
 }
 
 /// The outcome of reading a pipeline.
@@ -150,6 +157,7 @@ pub fn check_document(
     apply_sets(&mut doc, &options.sets, &mut sources, &mut problems);
     let mut notes = Vec::new();
     apply_inputs(&mut doc, &options.inputs, &mut sources, &mut problems, &mut notes);
+    apply_given(&mut doc, &options.given, &mut sources, &mut problems, &mut notes);
     if options.sequence {
         overrides::apply_sequence(&mut doc, &mut notes);
     }

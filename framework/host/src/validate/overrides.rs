@@ -89,92 +89,145 @@ pub(super) fn apply_inputs(
             ));
             continue;
         };
-        let Some((_, declared)) = doc.meta.inputs.iter().find(|(k, _)| k.name == name).cloned() else {
-            let names: Vec<&str> = doc.meta.inputs.iter().map(|(k, _)| k.name.as_str()).collect();
-            let mut p = Problem::error(
-                Code::UnknownInput,
-                format!("the pipeline has no input named `{name}`"),
-                Span::new(id, 0..name.len()),
-                "unknown input",
-            );
-            p = if names.is_empty() {
-                p.with_help("declare inputs in [pipeline] as inputs = { image = \"node.port\" }")
-            } else {
-                p.with_help(format!("inputs: {}", names.join(", ")))
-            };
-            problems.push(p);
-            continue;
-        };
-        let node_id = format!("input_{name}");
         let path = absolute(Path::new(file)).to_string_lossy().into_owned();
-        let value_span = Span::new(id, name.len() + 1..spec.len());
-        let matches = |r: &document::OutputRef| {
-            r.node == declared.node
-                && (r.port == declared.port || r.port.is_none() || declared.port.is_none())
+        let source = Source {
+            name,
+            name_span: Span::new(id, 0..name.len()),
+            op: "load",
+            param: ("path", path),
+            param_span: Span::new(id, name.len() + 1..spec.len()),
+            how: format!("`--input {name}=...`"),
         };
-        for node in &mut doc.nodes {
-            for input in &mut node.inputs {
-                if matches(&input.from) {
-                    input.from = document::OutputRef {
-                        node: node_id.clone(),
-                        port: None,
-                        span: input.from.span,
-                    };
-                }
+        replace_input(doc, source, problems, notes);
+    }
+}
+
+/// Replaces named inputs by nodes of the host's `given` operator, whose
+/// images the embedding program hands over at run time (see
+/// [`crate::given`]).
+pub(super) fn apply_given(
+    doc: &mut Document,
+    given: &[(String, mmpipe_plugin_api::PixelFormat)],
+    sources: &mut Sources,
+    problems: &mut Vec<Problem>,
+    notes: &mut Vec<String>,
+) {
+    for (name, format) in given {
+        let id = sources.add("given input", name.clone());
+        let source = Source {
+            name,
+            name_span: Span::new(id, 0..name.len()),
+            op: crate::given::GIVEN_OP,
+            param: ("format", crate::given::GivenFormat::name(*format).to_string()),
+            param_span: Span::new(id, 0..name.len()),
+            how: format!("the image given as `{name}`"),
+        };
+        replace_input(doc, source, problems, notes);
+    }
+}
+
+/// What replaces a declared input: a node `input_NAME` of `op` with one
+/// string parameter.
+struct Source<'a> {
+    name: &'a str,
+    name_span: Span,
+    op: &'a str,
+    param: (&'a str, String),
+    param_span: Span,
+    /// For the note on what was left out: what replaces the default.
+    how: String,
+}
+
+fn replace_input(
+    doc: &mut Document,
+    source: Source<'_>,
+    problems: &mut Vec<Problem>,
+    notes: &mut Vec<String>,
+) {
+    let name = source.name;
+    let Some((_, declared)) = doc.meta.inputs.iter().find(|(k, _)| k.name == name).cloned() else {
+        let names: Vec<&str> = doc.meta.inputs.iter().map(|(k, _)| k.name.as_str()).collect();
+        let mut p = Problem::error(
+            Code::UnknownInput,
+            format!("the pipeline has no input named `{name}`"),
+            source.name_span,
+            "unknown input",
+        );
+        p = if names.is_empty() {
+            p.with_help("declare inputs in [pipeline] as inputs = { image = \"node.port\" }")
+        } else {
+            p.with_help(format!("inputs: {}", names.join(", ")))
+        };
+        problems.push(p);
+        return;
+    };
+    let node_id = format!("input_{name}");
+    let matches = |r: &document::OutputRef| {
+        r.node == declared.node && (r.port == declared.port || r.port.is_none() || declared.port.is_none())
+    };
+    for node in &mut doc.nodes {
+        for input in &mut node.inputs {
+            if matches(&input.from) {
+                input.from = document::OutputRef {
+                    node: node_id.clone(),
+                    port: None,
+                    span: input.from.span,
+                };
             }
         }
-        let still_used = doc
-            .nodes
-            .iter()
-            .any(|n| n.inputs.iter().any(|i| i.from.node == declared.node));
-        if !still_used {
-            doc.nodes.retain(|n| n.id != declared.node);
-        } else if !doc
-            .meta
-            .inputs
-            .iter()
-            .any(|(k, r)| k.name != name && r.node == declared.node)
-        {
-            // The producer now feeds no declared input: what still reads it
-            // (a generator's ground truth, say) describes the default that
-            // the file replaces, so it is left out, with the producer.
-            let dropped = drop_with_dependents(doc, &declared.node);
-            notes.push(format!(
-                "left out {}: {} only the generated input that `--input {name}=...` replaces",
-                dropped
-                    .iter()
-                    .map(|n| format!("`{n}`"))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                if dropped.len() == 1 {
-                    "it describes"
-                } else {
-                    "they describe"
-                }
-            ));
-        }
-        doc.nodes.insert(
-            0,
-            NodeDecl {
-                id: node_id,
-                id_span: Span::new(id, 0..name.len()),
-                op: Some(("load".to_string(), Span::new(id, 0..name.len()))),
-                plugin: None,
-                inputs: Vec::new(),
-                params: vec![(
-                    document::SKey {
-                        name: "path".into(),
-                        span: value_span,
-                    },
-                    SValue {
-                        kind: SKind::Str(path),
-                        span: value_span,
-                    },
-                )],
-                frames: None,
-            },
-        );
     }
+    let still_used = doc
+        .nodes
+        .iter()
+        .any(|n| n.inputs.iter().any(|i| i.from.node == declared.node));
+    if !still_used {
+        doc.nodes.retain(|n| n.id != declared.node);
+    } else if !doc
+        .meta
+        .inputs
+        .iter()
+        .any(|(k, r)| k.name != name && r.node == declared.node)
+    {
+        // The producer now feeds no declared input: what still reads it
+        // (a generator's ground truth, say) describes the default that
+        // the input replaces, so it is left out, with the producer.
+        let dropped = drop_with_dependents(doc, &declared.node);
+        notes.push(format!(
+            "left out {}: {} only the generated input that {} replaces",
+            dropped
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            if dropped.len() == 1 {
+                "it describes"
+            } else {
+                "they describe"
+            },
+            source.how
+        ));
+    }
+    doc.nodes.insert(
+        0,
+        NodeDecl {
+            id: node_id,
+            id_span: source.name_span,
+            op: Some((source.op.to_string(), source.name_span)),
+            plugin: None,
+            inputs: Vec::new(),
+            params: vec![(
+                document::SKey {
+                    name: source.param.0.into(),
+                    span: source.param_span,
+                },
+                SValue {
+                    kind: SKind::Str(source.param.1),
+                    span: source.param_span,
+                },
+            )],
+            frames: None,
+        },
+    );
 }
 
 /// For a run over a sequence of frames: leaves out the nodes marked
