@@ -157,6 +157,13 @@ impl HostImage {
         Some(out)
     }
 
+    /// Bytes from the start of one row to the start of the next: the row's
+    /// pixels, then padding to a multiple of 64. For programs that show
+    /// the pixels in place (a numpy array over the buffer, say).
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
     /// The bytes of row `y` (width × bytes per pixel, native byte order),
     /// for programs that copy pixels in from their own arrays.
     pub fn row_bytes_mut(&mut self, y: usize) -> &mut [u8] {

@@ -1,0 +1,738 @@
+//! `mmpipe._native`: the host and the shipped plugins, for the Python
+//! package (`python/mmpipe`), which builds the user-facing API on top.
+//!
+//! Everything a user reaches goes through the host's public interface, as
+//! the command does: a pipeline (a pipeline file, or for one operator call a
+//! two-node pipeline built with the host's builder) is validated against
+//! the operators' schemas, then run; numpy arrays come in as images of the
+//! host's `given` operator ([`mmpipe_host::given`]) and results go back as
+//! numpy arrays, floats and JSON texts. The GIL is released while a graph
+//! runs. Values that are not images (tables, paths, sweep reports,
+//! problems) cross as JSON or plain tuples, and the Python side shapes them.
+//!
+//! Copies: an input array is copied once into a host image (the host's rows
+//! are 64-byte aligned and padded; an array's memory is not), and an output
+//! image once into a new numpy array.
+
+use mmpipe_host::builder::PipelineBuilder;
+use mmpipe_host::diagnostic::{render, Problem, Sources};
+use mmpipe_host::{Data, Given, Graph, HostImage, LoadOptions, Registry, RunError, Runtime};
+use mmpipe_plugin_api::abi::EntryFn;
+use mmpipe_plugin_api::PixelFormat;
+use numpy::ndarray::{Array2, ArrayView2, ShapeBuilder};
+use numpy::{PyArray2, PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock, RwLock};
+
+pyo3::create_exception!(
+    mmpipe,
+    PipelineError,
+    PyException,
+    "The pipeline is invalid: the message is the rendered diagnostic; `problems` holds each problem."
+);
+pyo3::create_exception!(
+    mmpipe,
+    OperatorError,
+    PyRuntimeError,
+    "An operator failed while running (or panicked): `node` names it."
+);
+
+/// The shipped plugins, linked in.
+const LINKED: [(&str, EntryFn); 8] = [
+    ("io", mmpipe_io::mmpipe_linked_entry),
+    ("filters", mmpipe_filters::mmpipe_linked_entry),
+    ("morphology", mmpipe_morphology::mmpipe_linked_entry),
+    ("distance", mmpipe_distance::mmpipe_linked_entry),
+    ("pointwise", mmpipe_pointwise::mmpipe_linked_entry),
+    ("segmentation", mmpipe_segmentation::mmpipe_linked_entry),
+    ("planning", mmpipe_planning::mmpipe_linked_entry),
+    ("synth", mmpipe_synth::mmpipe_linked_entry),
+];
+
+/// Operator calls keep their validated two-node graphs, by operator,
+/// parameters and input formats, so a repeated call is only a run.
+const CALL_CACHE_LIMIT: usize = 512;
+
+struct State {
+    registry: RwLock<Arc<Registry>>,
+    runtimes: Mutex<HashMap<usize, Arc<Runtime>>>,
+    default_threads: Mutex<Option<usize>>,
+    calls: Mutex<HashMap<String, Arc<Graph>>>,
+}
+
+fn state() -> &'static State {
+    static STATE: OnceLock<State> = OnceLock::new();
+    STATE.get_or_init(|| State {
+        registry: RwLock::new(Arc::new(build_registry(&[]))),
+        runtimes: Mutex::new(HashMap::new()),
+        default_threads: Mutex::new(None),
+        calls: Mutex::new(HashMap::new()),
+    })
+}
+
+/// The linked plugins, the `given` operator, then the libraries in `extra`
+/// and in `MMPIPE_PLUGIN_PATH` (a linked plugin shadows a library of the
+/// same name).
+fn build_registry(extra: &[PathBuf]) -> Registry {
+    let mut registry = Registry::default();
+    for (name, entry) in LINKED {
+        registry.add_linked(name, entry);
+    }
+    registry.add_given_operator();
+    let mut dirs = extra.to_vec();
+    if let Some(env) = std::env::var_os("MMPIPE_PLUGIN_PATH") {
+        dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
+    }
+    registry.load_dirs(&dirs);
+    registry
+}
+
+fn registry() -> Arc<Registry> {
+    state().registry.read().unwrap_or_else(|e| e.into_inner()).clone()
+}
+
+fn runtime(threads: Option<usize>) -> PyResult<Arc<Runtime>> {
+    let s = state();
+    let threads = threads
+        .or(*s.default_threads.lock().unwrap_or_else(|e| e.into_inner()))
+        .unwrap_or(0);
+    let mut runtimes = s.runtimes.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(rt) = runtimes.get(&threads) {
+        return Ok(rt.clone());
+    }
+    let rt =
+        Runtime::new((threads > 0).then_some(threads)).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let rt = Arc::new(rt);
+    runtimes.insert(threads, rt.clone());
+    Ok(rt)
+}
+
+/// Reloads the plugins with `dirs` searched first (then
+/// `MMPIPE_PLUGIN_PATH`); returns the refusals, one line each.
+#[pyfunction]
+fn load_plugins(dirs: Vec<PathBuf>) -> Vec<String> {
+    let registry = build_registry(&dirs);
+    let errors = registry.errors.iter().map(ToString::to_string).collect();
+    *state().registry.write().unwrap_or_else(|e| e.into_inner()) = Arc::new(registry);
+    state().calls.lock().unwrap_or_else(|e| e.into_inner()).clear();
+    errors
+}
+
+/// `(name, version, origin, operators)` of every plugin.
+#[pyfunction]
+fn plugins() -> Vec<(String, String, String, Vec<String>)> {
+    let registry = registry();
+    registry
+        .plugins
+        .iter()
+        .enumerate()
+        .map(|(index, p)| {
+            let ops = registry
+                .ops
+                .iter()
+                .filter(|(_, hs)| hs.iter().any(|h| h.plugin == index))
+                .map(|(name, _)| name.clone())
+                .collect();
+            (
+                p.name.clone(),
+                p.version.clone(),
+                p.path.display().to_string(),
+                ops,
+            )
+        })
+        .collect()
+}
+
+/// Every operator's schema as JSON (the ABI's own schema text), the host's
+/// `given` operator left out.
+#[pyfunction]
+fn schemas() -> Vec<String> {
+    let registry = registry();
+    registry
+        .ops
+        .iter()
+        .filter(|(name, _)| name.as_str() != mmpipe_host::given::GIVEN_OP)
+        .filter_map(|(_, handles)| handles.first())
+        .map(|h| h.schema.to_json())
+        .collect()
+}
+
+/// Sets the number of worker threads of later runs (`None`: every core).
+#[pyfunction]
+#[pyo3(signature = (threads=None))]
+fn set_threads(threads: Option<usize>) -> PyResult<()> {
+    if threads == Some(0) {
+        return Err(PyValueError::new_err(
+            "threads must be at least 1 (or None for every core)",
+        ));
+    }
+    *state().default_threads.lock().unwrap_or_else(|e| e.into_inner()) = threads;
+    Ok(())
+}
+
+/// The worker threads a run with `threads` uses.
+#[pyfunction]
+#[pyo3(signature = (threads=None))]
+fn threads(threads: Option<usize>) -> PyResult<usize> {
+    Ok(runtime(threads)?.threads())
+}
+
+/// A 2-D numpy array as a host image, with its format. `what` names it in
+/// errors (`input 'image' of erode`).
+fn to_image(array: &Bound<'_, PyAny>, what: &str) -> PyResult<HostImage> {
+    let untyped = array.cast::<PyUntypedArray>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{what} must be a numpy array, got {}",
+            array.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        ))
+    })?;
+    if untyped.ndim() != 2 {
+        return Err(PyValueError::new_err(format!(
+            "{what} must be a 2-D array (one grey channel), got {} dimensions of shape {:?}",
+            untyped.ndim(),
+            untyped.shape()
+        )));
+    }
+    let dtype: String = untyped.dtype().getattr("str")?.extract()?;
+    fn copy<T: numpy::Element + Copy, U: numpy::Element + Copy>(
+        array: &Bound<'_, PyAny>,
+        format: PixelFormat,
+        convert: impl Fn(T) -> U,
+    ) -> PyResult<HostImage> {
+        let readonly: PyReadonlyArray2<'_, T> = array.extract()?;
+        let view: ArrayView2<'_, T> = readonly.as_array();
+        let (h, w) = view.dim();
+        let mut img = HostImage::for_overwrite(format, w, h)
+            .ok_or_else(|| PyValueError::new_err(format!("a {w}x{h} image does not fit in memory")))?;
+        for (y, row) in view.rows().into_iter().enumerate() {
+            let out = pixels_mut::<U>(img.row_bytes_mut(y));
+            match row.as_slice() {
+                Some(slice) => {
+                    for (o, &v) in out.iter_mut().zip(slice) {
+                        *o = convert(v);
+                    }
+                }
+                None => {
+                    for (o, &v) in out.iter_mut().zip(row.iter()) {
+                        *o = convert(v);
+                    }
+                }
+            }
+        }
+        Ok(img)
+    }
+    let kind = dtype.trim_start_matches(['<', '>', '=', '|']);
+    match kind {
+        "u1" => copy::<u8, u8>(array, PixelFormat::Gray8, |v| v),
+        "u2" => copy::<u16, u16>(array, PixelFormat::Gray16, |v| v),
+        "f4" => copy::<f32, f32>(array, PixelFormat::GrayF32, |v| v),
+        // As the `.npy` reader does: rounded to the nearest f32.
+        "f8" => copy::<f64, f32>(array, PixelFormat::GrayF32, |v| v as f32),
+        _ => Err(PyTypeError::new_err(format!(
+            "{what} has dtype {}, but images are uint8, uint16, float32 or float64 (read as float32)",
+            untyped.dtype()
+        ))),
+    }
+}
+
+/// A host image row's bytes as pixels of type `T` (u8, u16 or f32: the
+/// host's rows start 64-byte aligned, so every row is aligned for them).
+fn pixels_mut<T: numpy::Element + Copy>(bytes: &mut [u8]) -> &mut [T] {
+    let size = std::mem::size_of::<T>();
+    assert_eq!(
+        bytes.as_ptr() as usize % std::mem::align_of::<T>(),
+        0,
+        "host rows are aligned"
+    );
+    // SAFETY: aligned for T (checked), `len / size` whole values inside the
+    // slice, and every bit pattern is a valid u8, u16 or f32.
+    unsafe { std::slice::from_raw_parts_mut(bytes.as_mut_ptr().cast::<T>(), bytes.len() / size) }
+}
+
+/// Owns a host image whose pixels a numpy array shows in place: the
+/// array's base object, so the buffer lives as long as the array.
+#[pyclass(frozen, module = "mmpipe._native")]
+struct HostBuffer {
+    _image: HostImage,
+}
+
+/// An image result as a numpy array: the host's own buffer, shown in place
+/// with its row stride, when the result is the only reference to it (the
+/// usual case); a copy when something else still holds it.
+fn image_to_numpy(py: Python<'_>, img: Arc<HostImage>) -> PyResult<Py<PyAny>> {
+    fn copied<T: numpy::Element + Copy + Default>(py: Python<'_>, img: &HostImage) -> PyResult<Py<PyAny>> {
+        let (w, h) = (img.width(), img.height());
+        let size = std::mem::size_of::<T>();
+        let mut out = Array2::<T>::default((h, w));
+        for (y, mut row) in out.rows_mut().into_iter().enumerate() {
+            let src = img.row_bytes(y);
+            let dst = row.as_slice_mut().expect("a new array is contiguous");
+            // SAFETY: `dst` has `w` elements of `size` bytes, `src` the same
+            // number of bytes of the image's pixel type, which is `T`.
+            let bytes = unsafe { std::slice::from_raw_parts_mut(dst.as_mut_ptr() as *mut u8, w * size) };
+            bytes.copy_from_slice(src);
+        }
+        Ok(PyArray2::from_owned_array(py, out).into_any().unbind())
+    }
+    fn shown<T: numpy::Element>(py: Python<'_>, mut img: HostImage) -> PyResult<Py<PyAny>> {
+        let (w, h) = (img.width(), img.height());
+        let size = std::mem::size_of::<T>();
+        let row_elements = img.stride() / size;
+        let first = img.row_bytes_mut(0).as_mut_ptr().cast::<T>();
+        // The pixels are on the heap: moving the image into its owner does
+        // not move them.
+        let owner = Bound::new(py, HostBuffer { _image: img })?;
+        // SAFETY: `first` is the first pixel of `h` rows of `row_elements`
+        // elements (`stride` is a multiple of the pixel size and every row
+        // holds `w` pixels of type `T`, aligned: rows start 64-byte
+        // aligned); the owner keeps the buffer alive and unmoved for as
+        // long as the array (its base object) lives, and no one else
+        // holds the image, so writes from Python alias nothing.
+        let view =
+            unsafe { ArrayView2::from_shape_ptr((h, w).strides((row_elements, 1)), first as *const T) };
+        // SAFETY: as above: `owner` owns the memory `view` points at and
+        // becomes the array's base, which it outlives by construction.
+        let array = unsafe { PyArray2::borrow_from_array(&view, owner.into_any()) };
+        Ok(array.into_any().unbind())
+    }
+    if img.width() == 0 || img.height() == 0 {
+        return match img.format() {
+            PixelFormat::Gray8 => copied::<u8>(py, &img),
+            PixelFormat::Gray16 => copied::<u16>(py, &img),
+            PixelFormat::GrayF32 => copied::<f32>(py, &img),
+        };
+    }
+    match Arc::try_unwrap(img) {
+        Ok(owned) => match owned.format() {
+            PixelFormat::Gray8 => shown::<u8>(py, owned),
+            PixelFormat::Gray16 => shown::<u16>(py, owned),
+            PixelFormat::GrayF32 => shown::<f32>(py, owned),
+        },
+        Err(shared) => match shared.format() {
+            PixelFormat::Gray8 => copied::<u8>(py, &shared),
+            PixelFormat::Gray16 => copied::<u16>(py, &shared),
+            PixelFormat::GrayF32 => copied::<f32>(py, &shared),
+        },
+    }
+}
+
+/// `(code, message, location, help, warning)` of each problem.
+type ProblemRow = (String, String, Option<String>, Option<String>, bool);
+
+fn problem_rows(problems: &[Problem], sources: &Sources) -> Vec<ProblemRow> {
+    problems
+        .iter()
+        .map(|p| {
+            (
+                p.code.as_str().to_string(),
+                p.message.clone(),
+                p.labels.first().map(|(span, _)| sources.location(*span)),
+                p.help.clone(),
+                p.warning,
+            )
+        })
+        .collect()
+}
+
+fn pipeline_error(py: Python<'_>, problems: &[Problem], sources: &Sources) -> PyErr {
+    let rendered = render(problems, sources, false);
+    let errors = problems.iter().filter(|p| !p.warning).count();
+    let err = PipelineError::new_err(format!(
+        "the pipeline is invalid ({errors} error{}); nothing was run\n{rendered}",
+        if errors == 1 { "" } else { "s" }
+    ));
+    let _ = err.value(py).setattr("problems", problem_rows(problems, sources));
+    let _ = err.value(py).setattr("rendered", rendered);
+    err
+}
+
+fn run_error(py: Python<'_>, errors: &[RunError]) -> PyErr {
+    let message = errors
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("\n");
+    let err = OperatorError::new_err(message);
+    let value = err.value(py);
+    if let Some(RunError::Node {
+        node,
+        op,
+        kind,
+        message,
+        ..
+    }) = errors.iter().find(|e| matches!(e, RunError::Node { .. }))
+    {
+        let _ = value.setattr("node", node.clone());
+        let _ = value.setattr("op", op.clone());
+        let _ = value.setattr("kind", kind.describe());
+        let _ = value.setattr("reason", message.clone());
+    } else {
+        let _ = value.setattr("node", py.None());
+    }
+    err
+}
+
+/// One result: `(node, port, kind, value)` with kind `image` (a numpy
+/// array), `scalar` (a float) or `json` (a JSON text).
+type ResultRow = (String, String, &'static str, Py<PyAny>);
+
+/// What `Pipeline.run` returns: `(results, files written, the sweep's
+/// report as JSON, notes)`.
+type RunRows = (Vec<ResultRow>, Vec<String>, Option<String>, Vec<String>);
+
+fn result_rows(py: Python<'_>, results: Vec<(String, String, Data)>) -> PyResult<Vec<ResultRow>> {
+    results
+        .into_iter()
+        .map(|(node, port, data)| {
+            let (kind, value) = match data {
+                Data::Image(img) => ("image", image_to_numpy(py, img)?),
+                Data::Scalar(v) => ("scalar", v.into_pyobject(py)?.into_any().unbind()),
+                Data::Value(v) => (
+                    "json",
+                    mmpipe_host::schema_json::value_to_json(&v)
+                        .to_string()
+                        .into_pyobject(py)?
+                        .into_any()
+                        .unbind(),
+                ),
+            };
+            Ok((node, port, kind, value))
+        })
+        .collect()
+}
+
+/// Calls one operator: `inputs` are `(port, array)`, `params` are
+/// `(name, TOML value text)`. Returns the operator's outputs.
+#[pyfunction]
+#[pyo3(signature = (op, inputs, params, threads=None))]
+fn call(
+    py: Python<'_>,
+    op: &str,
+    inputs: Vec<(String, Bound<'_, PyAny>)>,
+    params: Vec<(String, String)>,
+    threads: Option<usize>,
+) -> PyResult<Vec<ResultRow>> {
+    let registry = registry();
+    let Some(handle) = registry.providers(op).first() else {
+        return Err(PyValueError::new_err(format!(
+            "no loaded plugin provides the operator `{op}`"
+        )));
+    };
+    let schema = &handle.schema;
+    let mut images = Vec::with_capacity(inputs.len());
+    for (port, array) in &inputs {
+        let Some(spec) = schema.inputs.iter().find(|p| &p.name == port) else {
+            let names: Vec<&str> = schema.inputs.iter().map(|p| p.name.as_str()).collect();
+            return Err(PyTypeError::new_err(format!(
+                "`{op}` has no input port `{port}`; its ports: {}",
+                names.join(", ")
+            )));
+        };
+        let what = format!("input `{port}` of {op}");
+        let img = to_image(array, &what)?;
+        if let mmpipe_plugin_api::PortKind::Image(formats) = &spec.kind {
+            if !formats.contains(&img.format()) {
+                return Err(PyTypeError::new_err(format!(
+                    "{what} is a {} image, but `{op}` accepts {}",
+                    img.format(),
+                    spec.kind.describe()
+                )));
+            }
+        } else {
+            return Err(PyTypeError::new_err(format!(
+                "{what} takes {}, not an array",
+                spec.kind.describe()
+            )));
+        }
+        images.push((port.clone(), img));
+    }
+    for spec in schema.inputs.iter().filter(|p| !p.optional) {
+        if !images.iter().any(|(port, _)| port == &spec.name) {
+            return Err(PyTypeError::new_err(format!(
+                "`{op}` needs its input `{}` ({})",
+                spec.name,
+                spec.kind.describe()
+            )));
+        }
+    }
+    let mut key = op.to_string();
+    for (port, img) in &images {
+        key.push_str(&format!("\u{0}{port}:{}", img.format()));
+    }
+    for (name, text) in &params {
+        key.push_str(&format!("\u{0}{name}={text}"));
+    }
+    let cached = state()
+        .calls
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .get(&key)
+        .cloned();
+    let graph = match cached {
+        Some(g) => g,
+        None => {
+            let graph = Arc::new(call_graph(py, &registry, op, &images, &params)?);
+            let mut calls = state().calls.lock().unwrap_or_else(|e| e.into_inner());
+            if calls.len() >= CALL_CACHE_LIMIT {
+                calls.clear();
+            }
+            calls.insert(key, graph.clone());
+            graph
+        }
+    };
+    let mut given = Given::new();
+    for (port, img) in images {
+        given
+            .set(&graph, &format!("input_{port}"), Data::Image(Arc::new(img)))
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    }
+    let rt = runtime(threads)?;
+    let out = py
+        .detach(|| rt.run_given(&graph, &given))
+        .map_err(|errors| run_error(py, &errors))?;
+    let own = out
+        .timings
+        .iter()
+        .find(|t| t.node == op)
+        .map(|t| t.wall.as_secs_f64());
+    LAST_OPERATOR_SECONDS.with(|last| last.set(own));
+    let results: Vec<(String, String, Data)> = out
+        .results
+        .into_iter()
+        .filter(|(node, _, _)| node == op)
+        .collect();
+    drop(given);
+    result_rows(py, results)
+}
+
+thread_local! {
+    /// The operator's own time (its call through the ABI, as `--profile`
+    /// reports it) in this thread's last `call`.
+    static LAST_OPERATOR_SECONDS: std::cell::Cell<Option<f64>> = const { std::cell::Cell::new(None) };
+}
+
+/// The operator's own wall time, in seconds, in this thread's last call of
+/// an operator function (what `mmpipe run --profile` reports for its node);
+/// for measuring what calling from Python adds.
+#[pyfunction]
+fn last_operator_seconds() -> Option<f64> {
+    LAST_OPERATOR_SECONDS.with(|last| last.get())
+}
+
+/// The pipeline `given nodes → op`, validated.
+fn call_graph(
+    py: Python<'_>,
+    registry: &Registry,
+    op: &str,
+    images: &[(String, HostImage)],
+    params: &[(String, String)],
+) -> PyResult<Graph> {
+    let mut p = PipelineBuilder::new(format!("mmpipe.ops.{op}"));
+    p.node(op, op);
+    for (port, img) in images {
+        let id = format!("input_{port}");
+        p.node(&id, mmpipe_host::given::GIVEN_OP)
+            .param(&id, "format", mmpipe_host::given::GivenFormat::name(img.format()))
+            .connect(op, port, &id);
+    }
+    for (name, value) in params {
+        let text = p.text(&format!("{op}({name}=...)"), &format!("{name}={value}"));
+        p.param_text(op, text)
+            .map_err(|e| PyValueError::new_err(format!("parameter `{name}` of {op}: {e}")))?;
+    }
+    let checked = p.check(registry, &LoadOptions::default());
+    match checked.graph {
+        Some(graph) if !checked.problems.iter().any(|p| !p.warning) => Ok(graph),
+        _ => Err(pipeline_error(py, &checked.problems, &checked.sources)),
+    }
+}
+
+/// A pipeline file's text, read and checked when it runs.
+#[pyclass(frozen, module = "mmpipe._native")]
+struct Pipeline {
+    name: String,
+    text: String,
+    base_dir: PathBuf,
+}
+
+#[pymethods]
+impl Pipeline {
+    #[new]
+    fn new(name: String, text: String, base_dir: PathBuf) -> Self {
+        Pipeline { name, text, base_dir }
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    #[getter]
+    fn text(&self) -> &str {
+        &self.text
+    }
+
+    #[getter]
+    fn base_dir(&self) -> PathBuf {
+        self.base_dir.clone()
+    }
+
+    /// Validates with the inputs `(name, dtype-compatible array)` to be
+    /// given and `sets` (`node.param=value`); returns `(notes, warnings)`.
+    #[pyo3(signature = (inputs, sets, output_dir=None))]
+    fn check(
+        &self,
+        py: Python<'_>,
+        inputs: Vec<(String, Bound<'_, PyAny>)>,
+        sets: Vec<String>,
+        output_dir: Option<PathBuf>,
+    ) -> PyResult<(Vec<String>, Vec<ProblemRow>)> {
+        let images = self.images(&inputs)?;
+        let (_, notes, warnings) = self.graph(py, &images, sets, output_dir)?;
+        Ok((notes, warnings))
+    }
+
+    /// Runs with `inputs` given as arrays; returns `(results, files,
+    /// sweep report as JSON or None, notes)`.
+    #[pyo3(signature = (inputs, sets, threads=None, output_dir=None))]
+    fn run(
+        &self,
+        py: Python<'_>,
+        inputs: Vec<(String, Bound<'_, PyAny>)>,
+        sets: Vec<String>,
+        threads: Option<usize>,
+        output_dir: Option<PathBuf>,
+    ) -> PyResult<RunRows> {
+        let images = self.images(&inputs)?;
+        let (graph, notes, _) = self.graph(py, &images, sets, output_dir)?;
+        let mut given = Given::new();
+        for (name, img) in images {
+            given
+                .set(&graph, &format!("input_{name}"), Data::Image(Arc::new(img)))
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        }
+        let rt = runtime(threads)?;
+        let out = py
+            .detach(|| rt.run_given(&graph, &given))
+            .map_err(|errors| run_error(py, &errors))?;
+        let sweep = out.sweep.as_ref().map(sweep_json);
+        let files = out.files.iter().map(|f| f.display().to_string()).collect();
+        drop(given);
+        Ok((result_rows(py, out.results)?, files, sweep, notes))
+    }
+}
+
+impl Pipeline {
+    fn images(&self, inputs: &[(String, Bound<'_, PyAny>)]) -> PyResult<Vec<(String, HostImage)>> {
+        inputs
+            .iter()
+            .map(|(name, array)| Ok((name.clone(), to_image(array, &format!("input `{name}`"))?)))
+            .collect()
+    }
+
+    fn graph(
+        &self,
+        py: Python<'_>,
+        images: &[(String, HostImage)],
+        sets: Vec<String>,
+        output_dir: Option<PathBuf>,
+    ) -> PyResult<(Graph, Vec<String>, Vec<ProblemRow>)> {
+        let options = LoadOptions {
+            sets,
+            output_dir,
+            inputs: Vec::new(),
+            sequence: false,
+            given: images.iter().map(|(n, img)| (n.clone(), img.format())).collect(),
+        };
+        let registry = registry();
+        let checked = mmpipe_host::load_text(&self.name, &self.text, &self.base_dir, &options, &registry);
+        match checked.graph {
+            Some(graph) => {
+                let warnings = problem_rows(&checked.problems, &checked.sources);
+                Ok((graph, checked.notes, warnings))
+            }
+            None => Err(pipeline_error(py, &checked.problems, &checked.sources)),
+        }
+    }
+}
+
+fn sweep_json(report: &mmpipe_host::SweepReport) -> String {
+    use mmpipe_host::schema_json::value_to_json;
+    let trials: Vec<serde_json::Value> = report
+        .trials
+        .iter()
+        .map(|t| {
+            serde_json::json!({
+                "value": value_to_json(&t.value),
+                "metric": t.metric,
+                "error": t.error,
+                "seconds": t.wall.as_secs_f64(),
+                "columns": report.columns.iter().zip(&t.columns).map(|(name, v)| {
+                    (name.clone(), v.as_ref().map(value_to_json).unwrap_or(serde_json::Value::Null))
+                }).collect::<serde_json::Map<_, _>>(),
+            })
+        })
+        .collect();
+    let edge = report.edge().map(|e| {
+        serde_json::json!({
+            "side": match e.side {
+                mmpipe_host::sweep::EdgeSide::Lowest => "lowest",
+                mmpipe_host::sweep::EdgeSide::Highest => "highest",
+            },
+            "value": e.value,
+            "widen_to": e.beyond(),
+            "message": e.message(),
+        })
+    });
+    serde_json::json!({
+        "column": report.column,
+        "metric": report.metric,
+        "goal": match report.goal {
+            mmpipe_host::graph::Goal::Minimize => "minimize",
+            mmpipe_host::graph::Goal::Maximize => "maximize",
+        },
+        "trials": trials,
+        "best": report.best,
+        "best_value": report.best_value().map(value_to_json),
+        "edge": edge,
+    })
+    .to_string()
+}
+
+/// Reads a pipeline file.
+#[pyfunction]
+fn read_pipeline(path: PathBuf) -> PyResult<Pipeline> {
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("cannot read {}: {e}", path.display())))?;
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let base_dir = if base_dir.as_os_str().is_empty() {
+        PathBuf::from(".")
+    } else {
+        base_dir
+    };
+    Ok(Pipeline {
+        name: path.display().to_string(),
+        text,
+        base_dir,
+    })
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("PipelineError", m.py().get_type::<PipelineError>())?;
+    m.add("OperatorError", m.py().get_type::<OperatorError>())?;
+    m.add_function(wrap_pyfunction!(load_plugins, m)?)?;
+    m.add_function(wrap_pyfunction!(plugins, m)?)?;
+    m.add_function(wrap_pyfunction!(schemas, m)?)?;
+    m.add_function(wrap_pyfunction!(set_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(threads, m)?)?;
+    m.add_function(wrap_pyfunction!(call, m)?)?;
+    m.add_function(wrap_pyfunction!(read_pipeline, m)?)?;
+    m.add_function(wrap_pyfunction!(last_operator_seconds, m)?)?;
+    m.add_class::<Pipeline>()?;
+    m.add_class::<HostBuffer>()?;
+    Ok(())
+}

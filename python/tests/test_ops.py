@@ -1,0 +1,250 @@
+"""Operators as functions: schemas, signatures, every operator against the
+command line, the dtype matrix, views, and every error case."""
+
+import inspect
+import json
+
+import pickle
+
+import numpy as np
+import pytest
+
+import mmpipe
+from conftest import blobs, noise
+
+# (operator, inputs by port, parameters): each is run through Python and
+# through `mmpipe apply` on the same .npy files.
+IMAGE_CASES = [
+    ("erode", {"image": "u8"}, {"se": "disk:3"}),
+    ("dilate", {"image": "u16"}, {"se": "rect:5x3"}),
+    ("opening", {"image": "f32"}, {"se": "cross:5"}),
+    ("closing", {"image": "u8"}, {"se": "square:7"}),
+    ("tophat", {"image": "u8"}, {"se": "disk:2"}),
+    ("blackhat", {"image": "f32"}, {"se": "square:3"}),
+    ("gradient", {"image": "u8"}, {"se": "square:3"}),
+    ("laplacian", {"image": "f32"}, {"se": "disk:1"}),
+    ("gaussian", {"image": "u8"}, {"sigma": 1.7, "output": "grayf32"}),
+    ("gaussian", {"image": "f32"}, {"sigma": 2.5, "border": "reflect"}),
+    ("variance", {"image": "u8"}, {"size": 5}),
+    ("invert", {"image": "u16"}, {}),
+    ("threshold", {"image": "u8"}, {"threshold": {"value": 100}}),
+    ("distance_transform", {"image": "mask"}, {}),
+    ("boundary", {"mask": "mask"}, {"connectivity": 4}),
+    ("landmap", {"map": "mask"}, {"se": "square:3", "step": 8}),
+    ("combine", {"a": "f32", "b": "f32"}, {"weight_b": -0.5, "normalize": "range"}),
+]
+
+
+def make(kind, shape=(37, 45)):
+    if kind == "mask":
+        return blobs(shape)
+    dtype = {"u8": np.uint8, "u16": np.uint16, "f32": np.float32}[kind]
+    return noise(shape, dtype)
+
+
+def cli_value(value):
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {cli_value(v)}" for k, v in value.items()) + " }"
+    if isinstance(value, str):
+        return value
+    return json.dumps(value)
+
+
+def test_every_operator_is_a_function_with_its_schema():
+    names = {s for p in mmpipe.plugins() for s in p.operators} - {"given"}
+    assert len(names) >= 30
+    for name in names:
+        function = getattr(mmpipe.ops, name)
+        schema = mmpipe.inspect(name)
+        sig = inspect.signature(function)
+        assert list(sig.parameters)[: len(schema.inputs)] == [p.name for p in schema.inputs]
+        assert "threads" in sig.parameters
+        assert schema.summary in function.__doc__
+
+
+def test_help_shows_ports_parameters_ranges_and_units():
+    doc = mmpipe.ops.gaussian.__doc__
+    for text in ("Inputs", "image : 2-D uint8 or uint16 or float32 array", "sigma : float, default 1.0, in px",
+                 "Allowed: 0 < sigma <= 1000", "border : enum, default 'reflect101'", "float64 is read as float32"):
+        assert text in doc, text
+    sig = inspect.signature(mmpipe.ops.gaussian)
+    assert sig.parameters["sigma"].default == 1.0
+    assert sig.parameters["sigma"].kind is inspect.Parameter.KEYWORD_ONLY
+    # A Python keyword and a parameter named like a port get a trailing `_`.
+    assert "lambda_" in inspect.signature(mmpipe.ops.astar).parameters
+    assert "path_" in inspect.signature(mmpipe.ops.save_path).parameters
+
+
+def test_plugins_are_linked_in_and_found_without_environment():
+    plugins = {p.name: p for p in mmpipe.plugins()}
+    assert {"io", "filters", "morphology", "distance", "pointwise", "segmentation", "planning", "synth"} <= set(plugins)
+    assert plugins["morphology"].origin == "<linked morphology>"
+    assert "erode" in plugins["morphology"].operators
+
+
+@pytest.mark.parametrize("op,inputs,params", IMAGE_CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(IMAGE_CASES)])
+def test_every_image_operator_equals_the_command_line(op, inputs, params, cli, tmp_path):
+    arrays = {port: make(kind) for port, kind in inputs.items()}
+    args = ["apply", op]
+    for port, array in arrays.items():
+        np.save(tmp_path / f"{port}.npy", array)
+        args += ["--in", f"{port}={tmp_path / f'{port}.npy'}"]
+    for name, value in params.items():
+        args += ["--param", f"{name}={cli_value(value)}"]
+    args += ["--out", f"image={tmp_path / 'out.npy'}"]
+    cli(*args)
+    expected = np.load(tmp_path / "out.npy")
+    got = getattr(mmpipe.ops, op)(**arrays, **params)
+    if isinstance(got, tuple):
+        got = got.image
+    assert got.dtype == expected.dtype
+    assert got.shape == expected.shape
+    assert np.array_equal(got.view(np.uint8), expected.view(np.uint8)), f"{op} differs from the command"
+
+
+def test_scalar_and_path_outputs_equal_the_command_line(cli, tmp_path):
+    ideal, estimate = blobs(seed=1), blobs(seed=2)
+    np.save(tmp_path / "a.npy", ideal)
+    np.save(tmp_path / "b.npy", estimate)
+    out = cli("apply", "delta_p", "--in", f"ideal={tmp_path / 'a.npy'}", "--in", f"estimate={tmp_path / 'b.npy'}",
+              "--param", "c=8", "--json")
+    assert mmpipe.ops.delta_p(ideal, estimate, c=8.0) == json.loads(out.stdout)["delta_p"]
+
+    free = np.where(blobs((80, 90), seed=5) > 0, 0, 255).astype(np.uint8)
+    land = mmpipe.ops.landmap(free)
+    np.save(tmp_path / "land.npy", land)
+    ys, xs = np.nonzero(land)
+    start, goal = [int(xs[0]), int(ys[0])], (int(xs[-1]), int(ys[-1]))
+    out = cli("apply", "weighted_planner", "--in", f"landmap={tmp_path / 'land.npy'}",
+              "--param", f"start={list(start)}", "--param", f"goal={list(goal)}", "--param", "a=1.0", "--json")
+    expected = json.loads(out.stdout)
+    got = mmpipe.ops.weighted_planner(land, start=start, goal=goal, a=1.0)
+    assert got.reached == expected["reached"]
+    assert got.path == expected["path"]
+    assert isinstance(got.path["points"], list)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32, np.float64])
+def test_the_dtype_matrix(dtype):
+    img = noise((33, 41), dtype)
+    out = mmpipe.ops.dilate(img, se="square:3")
+    expected_dtype = np.float32 if dtype == np.float64 else dtype
+    assert out.dtype == expected_dtype
+    # float64 is read as float32, rounded to nearest, as the .npy reader does.
+    reference = mmpipe.ops.dilate(img.astype(expected_dtype), se="square:3")
+    assert np.array_equal(out, reference)
+
+
+@pytest.mark.parametrize("dtype", [np.int32, np.int8, np.bool_, np.complex64])
+def test_other_dtypes_are_a_type_error_naming_the_port(dtype):
+    with pytest.raises(TypeError, match="input `image` of erode has dtype"):
+        mmpipe.ops.erode(np.zeros((4, 4), dtype))
+
+
+def test_views_of_any_strides_give_the_contiguous_result():
+    base = noise((64, 80), np.uint8)
+    for view in (base[::2, ::3], base.T, base[5:40, 7:9], np.asfortranarray(base), base[::-1, ::-1]):
+        got = mmpipe.ops.erode(view, se="disk:2")
+        assert np.array_equal(got, mmpipe.ops.erode(np.ascontiguousarray(view), se="disk:2"))
+    assert not base[::2, ::3].flags.c_contiguous
+
+
+def test_inputs_are_not_modified_and_outputs_are_fresh_arrays():
+    img = noise((20, 20), np.uint8)
+    before = img.copy()
+    out = mmpipe.ops.invert(img)
+    assert np.array_equal(img, before)
+    assert out.flags.writeable and not np.shares_memory(out, img)
+    out[0, 0] = 1  # writeable, not a view of anything the host keeps
+
+
+def test_image_outputs_are_the_hosts_buffers_shown_without_a_copy():
+    img = noise((33, 45), np.float32)
+    out = mmpipe.ops.gaussian(img, sigma=1.0)
+    # The array's base owns the host's buffer; its rows keep the host's
+    # 64-byte padding (45 float32 = 180 bytes -> a 192-byte stride).
+    assert type(out.base).__name__ == "HostBuffer"
+    assert out.strides == (192, 4) and out.shape == (33, 45)
+    again = mmpipe.ops.gaussian(img, sigma=1.0)
+    out[:] = -1.0  # the array owns its buffer alone: later calls are unaffected
+    assert np.array_equal(mmpipe.ops.gaussian(img, sigma=1.0), again)
+    del out
+    assert np.array_equal(mmpipe.ops.gaussian(img, sigma=1.0), again), "a freed buffer is reused cleanly"
+
+
+def test_shape_and_missing_port_errors():
+    with pytest.raises(ValueError, match="must be a 2-D array"):
+        mmpipe.ops.erode(np.zeros((3, 4, 3), np.uint8))
+    with pytest.raises(ValueError, match="must be a 2-D array"):
+        mmpipe.ops.erode(np.zeros(5, np.uint8))
+    with pytest.raises(TypeError, match="must be a numpy array"):
+        mmpipe.ops.erode([[1, 2], [3, 4]])
+    with pytest.raises(TypeError, match="missing a required argument: 'estimate'"):
+        mmpipe.ops.delta_p(blobs())
+    with pytest.raises(TypeError, match="unexpected keyword argument 'sigmaa'"):
+        mmpipe.ops.gaussian(noise((5, 5), np.uint8), sigmaa=2)
+    with pytest.raises(TypeError, match="accepts"):
+        mmpipe.ops.landmap(noise((5, 5), np.float32))
+
+
+def test_a_refused_parameter_is_a_pipeline_error_with_its_problems():
+    with pytest.raises(mmpipe.PipelineError) as info:
+        mmpipe.ops.erode(noise((9, 9), np.uint8), se="square:4")
+    error = info.value
+    assert "SE width must be odd" in str(error)
+    (problem,) = error.problems
+    assert problem.code == "mmpipe::bad_se"
+    assert problem.location.startswith("erode(se=...):1:")
+    with pytest.raises(mmpipe.PipelineError, match="sigma"):
+        mmpipe.ops.gaussian(noise((9, 9), np.uint8), sigma=-1.0)
+
+
+def test_an_operator_failure_names_the_node():
+    with pytest.raises(mmpipe.OperatorError) as info:
+        mmpipe.ops.delta_p(blobs((10, 10)), blobs((12, 10)))
+    assert info.value.node == "delta_p"
+    assert "same size" in str(info.value)
+    # Errors cross process boundaries (dask workers) intact.
+    again = pickle.loads(pickle.dumps(info.value))
+    assert type(again) is mmpipe.OperatorError and again.node == "delta_p"
+    assert type(again).__module__ == "mmpipe"
+
+
+def test_a_panicking_plugin_is_an_exception_and_a_foreign_abi_is_refused(test_plugins):
+    errors = mmpipe.load_plugins(test_plugins)
+    try:
+        assert any("built for plugin ABI 2.0" in e for e in errors), errors
+        with pytest.raises(mmpipe.OperatorError, match="deliberate test panic") as info:
+            mmpipe.ops.explode(noise((40, 40), np.uint8))
+        assert info.value.kind == "panicked"
+        with pytest.raises(mmpipe.OperatorError, match="deliberate test panic in run"):
+            mmpipe.ops.panic_now(noise((4, 4), np.uint8))
+        # The interpreter and the host go on.
+        assert mmpipe.ops.brighten(np.zeros((2, 2), np.uint8)).dtype == np.uint8
+        assert mmpipe.ops.erode(noise((8, 8), np.uint8)).shape == (8, 8)
+    finally:
+        mmpipe.load_plugins()
+    assert not hasattr(mmpipe.ops, "explode")
+
+
+def test_threads_per_call_and_module_setting_give_the_same_bits():
+    img = noise((300, 257), np.float32)
+    one = mmpipe.ops.gaussian(img, sigma=3.0, threads=1)
+    two = mmpipe.ops.gaussian(img, sigma=3.0, threads=2)
+    assert np.array_equal(one, two)
+    mmpipe.set_threads(1)
+    try:
+        assert mmpipe.threads() == 1
+        assert np.array_equal(mmpipe.ops.gaussian(img, sigma=3.0), one)
+    finally:
+        mmpipe.set_threads(None)
+    with pytest.raises(ValueError):
+        mmpipe.set_threads(0)
+
+
+def test_sources_and_writers_work_from_python(tmp_path):
+    scene = mmpipe.ops.scene(width=64, height=48, seed=2)
+    assert scene.image.shape == (48, 64) and scene.ideal.dtype == np.uint8
+    path = tmp_path / "scene.png"
+    assert mmpipe.ops.save(scene.image, path=str(path)) is None
+    assert np.array_equal(mmpipe.ops.load(path=str(path)), scene.image)
