@@ -351,6 +351,16 @@ pub enum PipelineSource {
     File(PathBuf),
     /// A pipeline built with a [`PipelineBuilder`].
     Built(Box<PipelineBuilder>),
+    /// A pipeline file's text, held in memory (named `name` in
+    /// diagnostics; relative paths resolved against `base_dir`).
+    Text {
+        /// The name diagnostics give it.
+        name: String,
+        /// The TOML text.
+        text: String,
+        /// The folder its relative paths are resolved against.
+        base_dir: PathBuf,
+    },
 }
 
 impl PipelineSource {
@@ -359,6 +369,9 @@ impl PipelineSource {
         match self {
             PipelineSource::File(path) => validate::load_file(path, options, registry),
             PipelineSource::Built(builder) => builder.as_ref().clone().check(registry, options),
+            PipelineSource::Text { name, text, base_dir } => {
+                validate::load_text(name, text, base_dir, options, registry)
+            }
         }
     }
 }

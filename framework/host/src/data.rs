@@ -87,14 +87,93 @@ impl std::fmt::Debug for AlignedBuf {
     }
 }
 
-/// A host-owned image.
+/// Memory of an image the embedding program owns (a numpy array, say),
+/// read in place: never written, kept alive by `_owner` until dropped.
+struct Borrowed {
+    data: std::ptr::NonNull<u8>,
+    len: usize,
+    _owner: Box<dyn Send + Sync>,
+}
+
+// SAFETY: the memory is only ever read (every writing path refuses a
+// borrowed image), and `_owner`, itself Send + Sync, keeps it alive: the
+// pointer is as shareable as a `&[u8]` into it.
+unsafe impl Send for Borrowed {}
+// SAFETY: as above: shared access is read-only.
+unsafe impl Sync for Borrowed {}
+
+/// Where an image's pixels live.
+enum Pixels {
+    /// A host buffer (the pool's).
+    Host(AlignedBuf),
+    /// The embedding program's memory ([`HostImage::borrowed`]).
+    Borrowed(Borrowed),
+}
+
+impl Pixels {
+    fn as_slice(&self) -> &[u8] {
+        match self {
+            Pixels::Host(buf) => buf.as_slice(),
+            // SAFETY: `HostImage::borrowed`'s caller guarantees `len`
+            // readable bytes at `data` for as long as the owner lives.
+            Pixels::Borrowed(b) => unsafe { std::slice::from_raw_parts(b.data.as_ptr(), b.len) },
+        }
+    }
+
+    fn host(&mut self) -> &mut AlignedBuf {
+        match self {
+            Pixels::Host(buf) => buf,
+            Pixels::Borrowed(_) => {
+                panic!("an image borrowed from the embedding program is read-only")
+            }
+        }
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [u8] {
+        self.host().as_mut_slice()
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Pixels::Host(buf) => buf.len,
+            Pixels::Borrowed(b) => b.len,
+        }
+    }
+}
+
+impl std::fmt::Debug for Pixels {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Pixels::Host(buf) => buf.fmt(f),
+            Pixels::Borrowed(b) => write!(f, "Borrowed({} bytes)", b.len),
+        }
+    }
+}
+
+/// Why memory cannot be shown as an image in place
+/// ([`HostImage::borrowed`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum BorrowError {
+    /// No pixels.
+    #[error("the image is empty")]
+    Empty,
+    /// The row stride is not a multiple of the pixel size, or is shorter
+    /// than a row.
+    #[error("the row stride does not hold whole rows of whole pixels")]
+    Stride,
+    /// The first pixel is not aligned to the pixel size.
+    #[error("the pixels are not aligned to the pixel size")]
+    Misaligned,
+}
+
+/// A host image: in a host buffer, or borrowed from the embedding program.
 #[derive(Debug)]
 pub struct HostImage {
     format: PixelFormat,
     width: usize,
     height: usize,
     stride: usize,
-    buf: AlignedBuf,
+    buf: Pixels,
 }
 
 impl HostImage {
@@ -136,8 +215,63 @@ impl HostImage {
             width,
             height,
             stride,
-            buf: AlignedBuf::take_in(pool, len, clear)?,
+            buf: Pixels::Host(AlignedBuf::take_in(pool, len, clear)?),
         })
+    }
+
+    /// An image over pixels the embedding program owns, read in place
+    /// (the Python package shows a numpy array's memory to the operators
+    /// this way, without a copy): `height` rows of `width` pixels of
+    /// `format`, row `y` starting `y * stride` bytes after `data`. The
+    /// image is read-only: writing to it (`row_bytes_mut`) panics, and
+    /// the host only ever writes to the outputs it allocates. `owner`
+    /// keeps the memory alive and is dropped with the image.
+    ///
+    /// # Safety
+    /// The `(height - 1) * stride + width * bytes per pixel` bytes from
+    /// `data` must stay readable, and unmodified, until `owner` is
+    /// dropped (the image and every clone of the `Data` holding it).
+    pub unsafe fn borrowed(
+        format: PixelFormat,
+        width: usize,
+        height: usize,
+        stride: usize,
+        data: *const u8,
+        owner: Box<dyn Send + Sync>,
+    ) -> Result<Self, BorrowError> {
+        let bpp = format.bytes_per_pixel();
+        let data = std::ptr::NonNull::new(data as *mut u8).ok_or(BorrowError::Empty)?;
+        if width == 0 || height == 0 {
+            return Err(BorrowError::Empty);
+        }
+        let row = width.checked_mul(bpp).ok_or(BorrowError::Stride)?;
+        if stride % bpp != 0 || stride < row {
+            return Err(BorrowError::Stride);
+        }
+        if data.as_ptr() as usize % bpp != 0 {
+            return Err(BorrowError::Misaligned);
+        }
+        let len = (height - 1)
+            .checked_mul(stride)
+            .and_then(|n| n.checked_add(row))
+            .ok_or(BorrowError::Stride)?;
+        Ok(HostImage {
+            format,
+            width,
+            height,
+            stride,
+            buf: Pixels::Borrowed(Borrowed {
+                data,
+                len,
+                _owner: owner,
+            }),
+        })
+    }
+
+    /// Whether the pixels are the embedding program's, read in place
+    /// ([`HostImage::borrowed`]).
+    pub fn is_borrowed(&self) -> bool {
+        matches!(self.buf, Pixels::Borrowed(_))
     }
 
     /// Copies an owned image in.
@@ -165,7 +299,8 @@ impl HostImage {
     }
 
     /// The bytes of row `y` (width × bytes per pixel, native byte order),
-    /// for programs that copy pixels in from their own arrays.
+    /// for programs that copy pixels in from their own arrays. Panics on a
+    /// [borrowed](HostImage::borrowed) image, which is read-only.
     pub fn row_bytes_mut(&mut self, y: usize) -> &mut [u8] {
         assert!(y < self.height, "row {y} of a {}-row image", self.height);
         let len = self.width * self.format.bytes_per_pixel();
@@ -198,7 +333,7 @@ impl HostImage {
 
     /// Bytes in the buffer.
     pub fn byte_len(&self) -> usize {
-        self.buf.len
+        self.buf.len()
     }
 
     /// The descriptor handed to plugins.
@@ -209,7 +344,7 @@ impl HostImage {
             height: self.height as u32,
             reserved: 0,
             stride: self.stride,
-            data: self.buf.as_mut_ptr(),
+            data: self.buf.host().as_mut_ptr(),
         }
     }
 
@@ -331,6 +466,59 @@ mod tests {
         assert_eq!((s.allocated, s.reused), (1, 1));
         drop(b);
         assert_eq!(pool.stats().idle_buffers, 1);
+    }
+
+    #[test]
+    fn a_borrowed_image_reads_the_owners_memory_in_place() {
+        // 3 rows of 2 u16 pixels, rows 8 bytes apart (4 bytes of gap).
+        let memory: Arc<Vec<u16>> = Arc::new(vec![1, 2, 99, 99, 3, 4, 99, 99, 5, 6]);
+        let data = memory.as_ptr() as *const u8;
+        // SAFETY: the Vec (kept alive by the owner, never written) holds
+        // 2 * 8 + 4 = 20 bytes from `data`.
+        let img =
+            unsafe { HostImage::borrowed(PixelFormat::Gray16, 2, 3, 8, data, Box::new(memory.clone())) }
+                .unwrap();
+        assert!(img.is_borrowed());
+        assert_eq!(img.byte_len(), 20);
+        assert_eq!(img.raw_readonly().data as *const u8, data, "no copy");
+        let OwnedImage::Gray16(owned) = img.to_owned_image() else {
+            panic!("gray16")
+        };
+        assert_eq!(owned.pixels(), &[1, 2, 3, 4, 5, 6]);
+        assert_eq!(Arc::strong_count(&memory), 2);
+        drop(img);
+        assert_eq!(Arc::strong_count(&memory), 1, "the owner goes with the image");
+    }
+
+    #[test]
+    fn borrowing_checks_the_layout_and_writing_panics() {
+        let memory = [0u16; 8];
+        let data = memory.as_ptr() as *const u8;
+        let borrow = |stride: usize, offset: usize, width: usize| {
+            // SAFETY: at most 16 bytes from within the Vec's 16 are read,
+            // and only when the layout is accepted (the cases below that
+            // succeed stay inside it).
+            unsafe {
+                HostImage::borrowed(
+                    PixelFormat::Gray16,
+                    width,
+                    2,
+                    stride,
+                    data.add(offset),
+                    Box::new(()),
+                )
+            }
+        };
+        assert_eq!(borrow(3, 0, 1).unwrap_err(), BorrowError::Stride);
+        assert_eq!(borrow(4, 0, 4).unwrap_err(), BorrowError::Stride);
+        assert_eq!(borrow(4, 1, 1).unwrap_err(), BorrowError::Misaligned);
+        assert_eq!(borrow(4, 0, 0).unwrap_err(), BorrowError::Empty);
+        let mut img = borrow(8, 0, 4).unwrap();
+        let write = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            img.row_bytes_mut(0)[0] = 1;
+        }));
+        assert!(write.is_err(), "a borrowed image is read-only");
+        assert!(memory.iter().all(|&v| v == 0));
     }
 
     #[test]
