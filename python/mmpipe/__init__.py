@@ -22,7 +22,7 @@ from typing import Any, Dict, List, Optional
 
 from . import _native
 from ._native import OperatorError, PipelineError
-from ._pipeline import Pipeline, Problem, RunResult, SweepReport
+from ._pipeline import CalibrationReport, Pipeline, Problem, RunResult, SweepReport
 from ._schema import Schema
 
 __all__ = [
@@ -30,6 +30,8 @@ __all__ = [
     "Pipeline",
     "RunResult",
     "SweepReport",
+    "CalibrationReport",
+    "calibrate",
     "Problem",
     "PipelineError",
     "OperatorError",
@@ -81,6 +83,15 @@ def load_plugins(*dirs: str) -> List[str]:
 
     ops._generate()
     return errors
+
+
+def calibrate(pipeline, pairs, **options) -> CalibrationReport:
+    """``mmpipe calibrate PIPELINE --pairs PAIRS``: `pipeline` is a path or a
+    :class:`Pipeline`; the options are those of :meth:`Pipeline.calibrate`
+    (``map``, ``group_by``, ``where``, ``set``, ``threads``)."""
+    if not isinstance(pipeline, Pipeline):
+        pipeline = Pipeline.load(pipeline)
+    return pipeline.calibrate(pairs, **options)
 
 
 def set_threads(threads: Optional[int]) -> None:

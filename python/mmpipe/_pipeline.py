@@ -90,6 +90,47 @@ class RunResult:
         raise KeyError(f"no output {key!r}; the run's outputs: {', '.join(self.outputs) or 'none'}")
 
 
+@dataclass
+class CalibrationReport:
+    """What a calibration found (``mmpipe calibrate``): the sweep's metric on
+    every pair, its mean per swept value overall and per group, and the
+    best value, with whether it is an end of the values tried."""
+
+    column: str
+    metric: str
+    goal: str
+    node: str
+    param: str
+    values: List[Any]
+    pairs: List[Dict[str, Any]]
+    measured: int
+    skipped: int
+    overall: List[Dict[str, Any]]
+    group_by: Optional[str]
+    groups: List[Dict[str, Any]]
+    best: Optional[int]
+    best_value: Any
+    best_override: Optional[str]
+    edge: Optional[Dict[str, Any]]
+
+    @property
+    def at_edge(self) -> bool:
+        """True when the best value is the lowest or highest value tried."""
+        return self.edge is not None
+
+    def rows(self) -> List[Dict[str, Any]]:
+        """One dict per swept value: the value, the mean metric over the
+        pairs measured (and the count), each group's mean, and ``best``."""
+        out = []
+        for i, value in enumerate(self.values):
+            row = {self.column: value, "mean": self.overall[i]["mean"], "pairs": self.overall[i]["count"]}
+            for g in self.groups:
+                row[g["name"]] = g["means"][i]
+            row["best"] = i == self.best
+            out.append(row)
+        return out
+
+
 def _sets(values: Union[None, Mapping[str, Any], Sequence[str]]) -> List[str]:
     if values is None:
         return []
@@ -184,6 +225,40 @@ class Pipeline:
                 edge=s["edge"],
             )
         return RunResult(outputs=outputs, files=files, sweep=report, notes=notes)
+
+    def calibrate(
+        self,
+        pairs: Union[str, "os.PathLike[str]"],
+        map: Optional[Mapping[str, str]] = None,
+        group_by: Optional[str] = None,
+        where: Optional[Mapping[str, str]] = None,
+        set: Union[None, Mapping[str, Any], Sequence[str]] = None,
+        threads: Optional[int] = None,
+    ) -> "CalibrationReport":
+        """The paper's training process, as ``mmpipe calibrate``: the
+        pipeline's sweep measured on every (image, ideal) pair of `pairs`, an
+        index CSV (paths relative to it) or a folder holding ``images/`` and
+        ``masks/``; the best value is the one with the best mean metric.
+
+        map: pipeline input -> CSV column (default: the column named like the
+            input; ``ideal`` falls back to ``mask``).
+        group_by: also take the means per value of this column.
+        where: only rows whose columns equal these values.
+        A pair that cannot be read or measured is skipped (``pairs[i]["error"]``).
+        """
+        try:
+            text = self._native.calibrate(
+                os.fspath(pairs),
+                sorted((map or {}).items()),
+                group_by,
+                sorted((where or {}).items()),
+                _sets(set),
+                threads,
+            )
+        except _native.PipelineError as e:
+            _convert_problems(e)
+            raise
+        return CalibrationReport(**json.loads(text))
 
     def __repr__(self) -> str:
         return f"Pipeline({self.name!r})"

@@ -20,7 +20,7 @@ use mmpipe_host::{Data, Given, Graph, HostImage, LoadOptions, Registry, RunError
 use mmpipe_plugin_api::abi::EntryFn;
 use mmpipe_plugin_api::PixelFormat;
 use numpy::ndarray::{Array2, ArrayView2, ShapeBuilder};
-use numpy::{PyArray2, PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{PyArray2, PyArrayDescrMethods, PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyException, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use std::collections::HashMap;
@@ -197,45 +197,92 @@ fn to_image(array: &Bound<'_, PyAny>, what: &str) -> PyResult<HostImage> {
         )));
     }
     let dtype: String = untyped.dtype().getattr("str")?.extract()?;
-    fn copy<T: numpy::Element + Copy, U: numpy::Element + Copy>(
-        array: &Bound<'_, PyAny>,
-        format: PixelFormat,
-        convert: impl Fn(T) -> U,
-    ) -> PyResult<HostImage> {
-        let readonly: PyReadonlyArray2<'_, T> = array.extract()?;
-        let view: ArrayView2<'_, T> = readonly.as_array();
-        let (h, w) = view.dim();
-        let mut img = HostImage::for_overwrite(format, w, h)
-            .ok_or_else(|| PyValueError::new_err(format!("a {w}x{h} image does not fit in memory")))?;
-        for (y, row) in view.rows().into_iter().enumerate() {
-            let out = pixels_mut::<U>(img.row_bytes_mut(y));
-            match row.as_slice() {
-                Some(slice) => {
-                    for (o, &v) in out.iter_mut().zip(slice) {
-                        *o = convert(v);
-                    }
-                }
-                None => {
-                    for (o, &v) in out.iter_mut().zip(row.iter()) {
-                        *o = convert(v);
-                    }
-                }
-            }
-        }
-        Ok(img)
-    }
     let kind = dtype.trim_start_matches(['<', '>', '=', '|']);
+    if untyped.dtype().is_native_byteorder() == Some(false) && matches!(kind, "u2" | "f4" | "f8") {
+        // Another byte order (a big-endian file's array): converted first.
+        let native = array.call_method1("astype", (format!("={kind}"),))?;
+        return to_image(&native, what);
+    }
     match kind {
-        "u1" => copy::<u8, u8>(array, PixelFormat::Gray8, |v| v),
-        "u2" => copy::<u16, u16>(array, PixelFormat::Gray16, |v| v),
-        "f4" => copy::<f32, f32>(array, PixelFormat::GrayF32, |v| v),
+        "u1" => borrowed_or_copied::<u8>(array, PixelFormat::Gray8),
+        "u2" => borrowed_or_copied::<u16>(array, PixelFormat::Gray16),
+        "f4" => borrowed_or_copied::<f32>(array, PixelFormat::GrayF32),
         // As the `.npy` reader does: rounded to the nearest f32.
-        "f8" => copy::<f64, f32>(array, PixelFormat::GrayF32, |v| v as f32),
+        "f8" => copied::<f64, f32>(array, PixelFormat::GrayF32, |v| v as f32),
         _ => Err(PyTypeError::new_err(format!(
             "{what} has dtype {}, but images are uint8, uint16, float32 or float64 (read as float32)",
             untyped.dtype()
         ))),
     }
+}
+
+/// Inputs copied into host buffers so far (a diagnostic: the tests check
+/// which layouts are read in place).
+static INPUT_COPIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many input arrays have been copied (not read in place) so far.
+#[pyfunction]
+fn input_copies() -> usize {
+    INPUT_COPIES.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// The array read in place when its rows are runs of contiguous pixels
+/// (C order, or the padded rows of an earlier result), aligned; else
+/// copied into a host buffer.
+fn borrowed_or_copied<T: numpy::Element + Copy>(
+    array: &Bound<'_, PyAny>,
+    format: PixelFormat,
+) -> PyResult<HostImage> {
+    let readonly: PyReadonlyArray2<'_, T> = array.extract()?;
+    let view: ArrayView2<'_, T> = readonly.as_array();
+    let (h, w) = view.dim();
+    let strides = view.strides();
+    if h > 0 && w > 0 && (strides[1] == 1 || w == 1) && strides[0] >= w as isize {
+        let stride = strides[0] as usize * std::mem::size_of::<T>();
+        let owner: Box<dyn Send + Sync> = Box::new(array.clone().unbind());
+        // SAFETY: the view's rows are `w` contiguous pixels `stride` bytes
+        // apart with positive strides, so the `(h - 1) * stride + w * size`
+        // bytes from the first pixel lie inside the array's buffer, which
+        // `owner` (a reference to the array) keeps alive as long as the
+        // image lives. The array must not be written while an operator
+        // reads it: the package documents inputs as read-only during a call.
+        let borrowed =
+            unsafe { HostImage::borrowed(format, w, h, stride, view.as_ptr().cast::<u8>(), owner) };
+        if let Ok(img) = borrowed {
+            return Ok(img);
+        }
+    }
+    copied::<T, T>(array, format, |v| v)
+}
+
+/// The array copied, pixel by pixel through `convert`, into a host buffer.
+fn copied<T: numpy::Element + Copy, U: numpy::Element + Copy>(
+    array: &Bound<'_, PyAny>,
+    format: PixelFormat,
+    convert: impl Fn(T) -> U,
+) -> PyResult<HostImage> {
+    INPUT_COPIES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let readonly: PyReadonlyArray2<'_, T> = array.extract()?;
+    let view: ArrayView2<'_, T> = readonly.as_array();
+    let (h, w) = view.dim();
+    let mut img = HostImage::for_overwrite(format, w, h)
+        .ok_or_else(|| PyValueError::new_err(format!("a {w}x{h} image does not fit in memory")))?;
+    for (y, row) in view.rows().into_iter().enumerate() {
+        let out = pixels_mut::<U>(img.row_bytes_mut(y));
+        match row.as_slice() {
+            Some(slice) => {
+                for (o, &v) in out.iter_mut().zip(slice) {
+                    *o = convert(v);
+                }
+            }
+            None => {
+                for (o, &v) in out.iter_mut().zip(row.iter()) {
+                    *o = convert(v);
+                }
+            }
+        }
+    }
+    Ok(img)
 }
 
 /// A host image row's bytes as pixels of type `T` (u8, u16 or f32: the
@@ -298,7 +345,8 @@ fn image_to_numpy(py: Python<'_>, img: Arc<HostImage>) -> PyResult<Py<PyAny>> {
         let array = unsafe { PyArray2::borrow_from_array(&view, owner.into_any()) };
         Ok(array.into_any().unbind())
     }
-    if img.width() == 0 || img.height() == 0 {
+    // Empty, or an input passed through (still the caller's memory).
+    if img.width() == 0 || img.height() == 0 || img.is_borrowed() {
         return match img.format() {
             PixelFormat::Gray8 => copied::<u8>(py, &img),
             PixelFormat::Gray16 => copied::<u16>(py, &img),
@@ -623,9 +671,91 @@ impl Pipeline {
         drop(given);
         Ok((result_rows(py, out.results)?, files, sweep, notes))
     }
+
+    /// `mmpipe calibrate`: the sweep measured on every pair of `pairs` (an
+    /// index CSV or a folder of images/ and masks/); returns the
+    /// calibration as JSON.
+    #[pyo3(signature = (pairs, maps, group_by, filters, sets, threads=None))]
+    #[allow(clippy::too_many_arguments)] // the keyword arguments of `Pipeline.calibrate`
+    fn calibrate(
+        &self,
+        py: Python<'_>,
+        pairs: PathBuf,
+        maps: Vec<(String, String)>,
+        group_by: Option<String>,
+        filters: Vec<(String, String)>,
+        sets: Vec<String>,
+        threads: Option<usize>,
+    ) -> PyResult<String> {
+        use mmpipe_host::modes::calibrate::{self, CalibrateOptions};
+        let (graph, _, _) = self.graph(py, &[], sets.clone(), None)?;
+        if graph.sweep.is_none() {
+            return Err(PyValueError::new_err(format!(
+                "{}: calibration needs a pipeline with a [sweep]",
+                self.name
+            )));
+        }
+        let declared = self.declared_inputs();
+        if declared.is_empty() {
+            return Err(PyValueError::new_err(format!(
+                "{}: calibration needs named inputs ([pipeline] inputs = {{ image = ..., ideal = ... }})",
+                self.name
+            )));
+        }
+        let rows = calibrate::read_rows(&pairs).map_err(PyValueError::new_err)?;
+        let maps = maps.into_iter().collect();
+        let pairs_found = calibrate::pairs(rows, &pairs, &declared, &maps, &filters);
+        if pairs_found.is_empty() {
+            return Err(PyValueError::new_err(format!(
+                "{} lists no pairs",
+                pairs.display()
+            )));
+        }
+        let options = CalibrateOptions {
+            base: LoadOptions {
+                sets,
+                ..LoadOptions::default()
+            },
+            group_by,
+        };
+        let source = mmpipe_host::builder::PipelineSource::Text {
+            name: self.name.clone(),
+            text: self.text.clone(),
+            base_dir: self.base_dir.clone(),
+        };
+        let registry = registry();
+        let rt = runtime(threads)?;
+        let found = py
+            .detach(|| {
+                calibrate::run(
+                    &rt,
+                    &registry,
+                    &source,
+                    &graph,
+                    &pairs_found,
+                    &options,
+                    &mut |_| {},
+                )
+            })
+            .map_err(PyValueError::new_err)?;
+        Ok(calibration_json(&found))
+    }
 }
 
 impl Pipeline {
+    /// The names of the inputs the pipeline declares (`[pipeline] inputs`).
+    fn declared_inputs(&self) -> Vec<String> {
+        toml::from_str::<toml::Table>(&self.text)
+            .ok()
+            .and_then(|t| {
+                t.get("pipeline")?
+                    .get("inputs")?
+                    .as_table()
+                    .map(|i| i.keys().cloned().collect())
+            })
+            .unwrap_or_default()
+    }
+
     fn images(&self, inputs: &[(String, Bound<'_, PyAny>)]) -> PyResult<Vec<(String, HostImage)>> {
         inputs
             .iter()
@@ -659,6 +789,61 @@ impl Pipeline {
     }
 }
 
+fn edge_json(e: &mmpipe_host::outcome::RangeEdge) -> serde_json::Value {
+    serde_json::json!({
+        "side": match e.side {
+            mmpipe_host::sweep::EdgeSide::Lowest => "lowest",
+            mmpipe_host::sweep::EdgeSide::Highest => "highest",
+        },
+        "value": e.value,
+        "widen_to": e.beyond(),
+        "message": e.message(),
+    })
+}
+
+fn goal_name(goal: mmpipe_host::graph::Goal) -> &'static str {
+    match goal {
+        mmpipe_host::graph::Goal::Minimize => "minimize",
+        mmpipe_host::graph::Goal::Maximize => "maximize",
+    }
+}
+
+fn calibration_json(c: &mmpipe_host::modes::calibrate::Calibration) -> String {
+    use mmpipe_host::schema_json::value_to_json;
+    let pairs: Vec<serde_json::Value> = c
+        .pairs
+        .iter()
+        .map(|p| match &p.metrics {
+            Ok(m) => serde_json::json!({"id": p.id, "metrics": m, "error": null}),
+            Err(e) => serde_json::json!({"id": p.id, "metrics": null, "error": e}),
+        })
+        .collect();
+    let groups: Vec<serde_json::Value> = c
+        .groups
+        .iter()
+        .map(|g| serde_json::json!({"name": g.name, "pairs": g.pairs, "means": g.means}))
+        .collect();
+    serde_json::json!({
+        "column": c.column,
+        "metric": c.metric,
+        "goal": goal_name(c.goal),
+        "node": c.node,
+        "param": c.param,
+        "values": c.values.iter().map(value_to_json).collect::<Vec<_>>(),
+        "pairs": pairs,
+        "measured": c.measured,
+        "skipped": c.skipped,
+        "overall": c.overall.iter().map(|m| serde_json::json!({"mean": m.mean, "count": m.count})).collect::<Vec<_>>(),
+        "group_by": c.group_by,
+        "groups": groups,
+        "best": c.best,
+        "best_value": c.best_value().map(value_to_json),
+        "best_override": c.best_override(),
+        "edge": c.edge().as_ref().map(edge_json),
+    })
+    .to_string()
+}
+
 fn sweep_json(report: &mmpipe_host::SweepReport) -> String {
     use mmpipe_host::schema_json::value_to_json;
     let trials: Vec<serde_json::Value> = report
@@ -676,24 +861,11 @@ fn sweep_json(report: &mmpipe_host::SweepReport) -> String {
             })
         })
         .collect();
-    let edge = report.edge().map(|e| {
-        serde_json::json!({
-            "side": match e.side {
-                mmpipe_host::sweep::EdgeSide::Lowest => "lowest",
-                mmpipe_host::sweep::EdgeSide::Highest => "highest",
-            },
-            "value": e.value,
-            "widen_to": e.beyond(),
-            "message": e.message(),
-        })
-    });
+    let edge = report.edge().as_ref().map(edge_json);
     serde_json::json!({
         "column": report.column,
         "metric": report.metric,
-        "goal": match report.goal {
-            mmpipe_host::graph::Goal::Minimize => "minimize",
-            mmpipe_host::graph::Goal::Maximize => "maximize",
-        },
+        "goal": goal_name(report.goal),
         "trials": trials,
         "best": report.best,
         "best_value": report.best_value().map(value_to_json),
@@ -732,6 +904,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(call, m)?)?;
     m.add_function(wrap_pyfunction!(read_pipeline, m)?)?;
     m.add_function(wrap_pyfunction!(last_operator_seconds, m)?)?;
+    m.add_function(wrap_pyfunction!(input_copies, m)?)?;
     m.add_class::<Pipeline>()?;
     m.add_class::<HostBuffer>()?;
     Ok(())

@@ -158,6 +158,34 @@ def test_inputs_are_not_modified_and_outputs_are_fresh_arrays():
     out[0, 0] = 1  # writeable, not a view of anything the host keeps
 
 
+def test_row_contiguous_inputs_are_read_in_place_and_others_copied():
+    base = noise((64, 80), np.uint8)
+    padded = mmpipe.ops.invert(base)  # an earlier result: rows padded to 128 bytes
+    expected = {
+        "C order": (base, False),
+        "a crop (rows with gaps)": (base[5:40, 7:9], False),
+        "an earlier result": (padded, False),
+        "a read-only array": (np.frombuffer(base.tobytes(), np.uint8).reshape(64, 80), False),
+        "every other column": (base[:, ::2], True),
+        "reversed rows": (base[::-1], True),
+        "Fortran order": (np.asfortranarray(base), True),
+        "float64": (base.astype(np.float64), True),
+    }
+    for name, (array, copies) in expected.items():
+        before = mmpipe._native.input_copies()
+        got = mmpipe.ops.erode(array, se="square:3")
+        assert (mmpipe._native.input_copies() - before == 1) == copies, name
+        assert np.array_equal(got, mmpipe.ops.erode(np.ascontiguousarray(array), se="square:3")), name
+
+
+def test_other_byte_orders_are_converted():
+    img = noise((20, 30), np.uint16)
+    swapped = img.astype(">u2")
+    assert np.array_equal(mmpipe.ops.erode(swapped, se="disk:1"), mmpipe.ops.erode(img, se="disk:1"))
+    f = noise((20, 30), np.float32)
+    assert np.array_equal(mmpipe.ops.gaussian(f.astype(">f4"), sigma=1.0), mmpipe.ops.gaussian(f, sigma=1.0))
+
+
 def test_image_outputs_are_the_hosts_buffers_shown_without_a_copy():
     img = noise((33, 45), np.float32)
     out = mmpipe.ops.gaussian(img, sigma=1.0)

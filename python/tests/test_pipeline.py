@@ -124,3 +124,47 @@ def test_two_python_threads_run_operators_at_once():
         t.join()
     (a0, a1), (b0, b1) = spans["a"], spans["b"]
     assert a0 < b1 and b0 < a1, f"the calls did not overlap: {spans}"
+
+
+def make_pairs(folder, seeds):
+    """A data set of generated scenes and their exact ideal masks, as an
+    index CSV with a dataset column."""
+    (folder / "images").mkdir(parents=True)
+    (folder / "masks").mkdir()
+    lines = ["dataset,id,image,mask"]
+    for i, seed in enumerate(seeds):
+        scene = mmpipe.ops.scene(width=80, height=60, seed=seed)
+        mmpipe.ops.save(scene.image, path=str(folder / "images" / f"s{seed}.png"))
+        mmpipe.ops.save(scene.ideal, path=str(folder / "masks" / f"s{seed}.png"))
+        lines.append(f"{'a' if i % 2 else 'b'},s{seed},images/s{seed}.png,masks/s{seed}.png")
+    lines.append("b,broken,images/missing.png,masks/missing.png")
+    (folder / "index.csv").write_text("\n".join(lines) + "\n")
+    return folder / "index.csv"
+
+
+def test_calibrate_finds_what_the_command_line_finds(cli, tmp_path):
+    index = make_pairs(tmp_path / "data", [1, 2, 3, 4])
+    found = mmpipe.calibrate(MGT, index, group_by="dataset", threads=2)
+    assert found.measured == 4 and found.skipped == 1
+    (broken,) = [p for p in found.pairs if p["error"]]
+    assert broken["id"] == "b/broken" and "missing.png" in broken["error"]
+    assert [g["name"] for g in found.groups] == ["a", "b"]
+    cli("calibrate", MGT, "--pairs", index, "--group-by", "dataset", "--output-dir", tmp_path / "cli")
+    table = (tmp_path / "cli" / "calibration.csv").read_text().splitlines()
+    assert len(table) == 1 + len(found.values)
+    for row, line in zip(found.rows(), table[1:]):
+        cells = line.split(",")
+        assert float(cells[0]) == pytest.approx(row[found.column])
+        assert float(cells[1]) == row["mean"], "the same means, to the last bit"
+        assert int(cells[2]) == row["pairs"]
+        assert [float(c) for c in cells[3:]] == [row["a"], row["b"]]
+    best = min(range(len(found.values)), key=lambda i: found.overall[i]["mean"])
+    assert found.best == best and found.best_value == found.values[best]
+    assert found.best_override.startswith("symbols.threshold=")
+
+
+def test_calibrate_refuses_a_pipeline_without_a_sweep(tmp_path):
+    index = make_pairs(tmp_path / "data", [1])
+    text = MGT.read_text().split("[sweep]")[0]
+    with pytest.raises(ValueError, match=r"needs a pipeline with a \[sweep\]"):
+        mmpipe.Pipeline.from_str(text, base_dir=MGT.parent).calibrate(index)
