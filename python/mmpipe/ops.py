@@ -23,6 +23,9 @@ from ._pipeline import _convert_problems
 from ._schema import Schema, py_name, toml_value
 
 _schemas: Dict[str, Schema] = {}
+#: The host's operators for values given in memory: what an argument of a
+#: function here already is, so not functions themselves.
+_HOST_SOURCES = {"given", "given_scalar", "given_path", "given_table"}
 _generated: list = []
 
 
@@ -35,6 +38,7 @@ def _result(kind, value):
 def _make(schema: Schema) -> Callable:
     signature = schema.signature()
     port_names = {py_name(p.name): p.name for p in schema.inputs}
+    port_kinds = {p.name: p.kind for p in schema.inputs}
     param_names = {schema.param_py_name(p.name): p.name for p in schema.params}
     outputs = [o.name for o in schema.outputs]
     fields = [o if o.isidentifier() and not keyword.iskeyword(o) else f"{o}_" for o in outputs]
@@ -51,7 +55,10 @@ def _make(schema: Schema) -> Callable:
         for name, value in bound.arguments.items():
             if name in port_names:
                 if value is not None:
-                    inputs.append((port_names[name], value))
+                    port = port_names[name]
+                    if port_kinds[port] in ("path", "table") and isinstance(value, (dict, list)):
+                        value = json.dumps(value)  # as the operators return them
+                    inputs.append((port, value))
             elif name in param_names:
                 real = param_names[name]
                 params.append((real, toml_value(value, f"parameter `{real}` of {schema.name}")))
@@ -84,6 +91,8 @@ def _generate() -> None:
     _schemas.clear()
     for text in _native.schemas():
         schema = Schema.parse(text)
+        if schema.name in _HOST_SOURCES:
+            continue
         _schemas[schema.name] = schema
         if schema.name.isidentifier() and not keyword.iskeyword(schema.name):
             globals()[schema.name] = _make(schema)

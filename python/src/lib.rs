@@ -18,7 +18,7 @@ use mmpipe_host::builder::PipelineBuilder;
 use mmpipe_host::diagnostic::{render, Problem, Sources};
 use mmpipe_host::{Data, Given, Graph, HostImage, LoadOptions, Registry, RunError, Runtime};
 use mmpipe_plugin_api::abi::EntryFn;
-use mmpipe_plugin_api::PixelFormat;
+use mmpipe_plugin_api::{PixelFormat, PortKind};
 use numpy::ndarray::{Array2, ArrayView2, ShapeBuilder};
 use numpy::{PyArray2, PyArrayDescrMethods, PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyException, PyRuntimeError, PyTypeError, PyValueError};
@@ -470,8 +470,9 @@ fn call(
         )));
     };
     let schema = &handle.schema;
-    let mut images = Vec::with_capacity(inputs.len());
-    for (port, array) in &inputs {
+    // (port, the host operator that gives it, value)
+    let mut values: Vec<(String, &'static str, Data)> = Vec::with_capacity(inputs.len());
+    for (port, value) in &inputs {
         let Some(spec) = schema.inputs.iter().find(|p| &p.name == port) else {
             let names: Vec<&str> = schema.inputs.iter().map(|p| p.name.as_str()).collect();
             return Err(PyTypeError::new_err(format!(
@@ -480,25 +481,41 @@ fn call(
             )));
         };
         let what = format!("input `{port}` of {op}");
-        let img = to_image(array, &what)?;
-        if let mmpipe_plugin_api::PortKind::Image(formats) = &spec.kind {
-            if !formats.contains(&img.format()) {
-                return Err(PyTypeError::new_err(format!(
-                    "{what} is a {} image, but `{op}` accepts {}",
-                    img.format(),
-                    spec.kind.describe()
-                )));
+        let data = match &spec.kind {
+            PortKind::Image(formats) => {
+                let img = to_image(value, &what)?;
+                if !formats.contains(&img.format()) {
+                    return Err(PyTypeError::new_err(format!(
+                        "{what} is a {} image, but `{op}` accepts {}",
+                        img.format(),
+                        spec.kind.describe()
+                    )));
+                }
+                Data::Image(Arc::new(img))
             }
-        } else {
-            return Err(PyTypeError::new_err(format!(
-                "{what} takes {}, not an array",
-                spec.kind.describe()
-            )));
-        }
-        images.push((port.clone(), img));
+            PortKind::Scalar => Data::Scalar(value.extract::<f64>().map_err(|_| {
+                PyTypeError::new_err(format!("{what} takes a number, not {}", type_name(value)))
+            })?),
+            PortKind::Path | PortKind::Table => {
+                // Given as its JSON text (the Python layer dumps dicts and lists).
+                let text: String = value.extract().map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "{what} takes a {} (a dict, as the operators return it), not {}",
+                        spec.kind.describe(),
+                        type_name(value)
+                    ))
+                })?;
+                let json: serde_json::Value =
+                    serde_json::from_str(&text).map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
+                let v = mmpipe_host::schema_json::json_to_value(&json)
+                    .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
+                Data::Value(Arc::new(v))
+            }
+        };
+        values.push((port.clone(), given_op_for(&spec.kind), data));
     }
     for spec in schema.inputs.iter().filter(|p| !p.optional) {
-        if !images.iter().any(|(port, _)| port == &spec.name) {
+        if !values.iter().any(|(port, _, _)| port == &spec.name) {
             return Err(PyTypeError::new_err(format!(
                 "`{op}` needs its input `{}` ({})",
                 spec.name,
@@ -507,8 +524,11 @@ fn call(
         }
     }
     let mut key = op.to_string();
-    for (port, img) in &images {
-        key.push_str(&format!("\u{0}{port}:{}", img.format()));
+    for (port, given_op, data) in &values {
+        match data {
+            Data::Image(img) => key.push_str(&format!("\u{0}{port}:{}", img.format())),
+            _ => key.push_str(&format!("\u{0}{port}:{given_op}")),
+        }
     }
     for (name, text) in &params {
         key.push_str(&format!("\u{0}{name}={text}"));
@@ -522,7 +542,7 @@ fn call(
     let graph = match cached {
         Some(g) => g,
         None => {
-            let graph = Arc::new(call_graph(py, &registry, op, &images, &params)?);
+            let graph = Arc::new(call_graph(py, &registry, op, &values, &params)?);
             let mut calls = state().calls.lock().unwrap_or_else(|e| e.into_inner());
             if calls.len() >= CALL_CACHE_LIMIT {
                 calls.clear();
@@ -532,9 +552,9 @@ fn call(
         }
     };
     let mut given = Given::new();
-    for (port, img) in images {
+    for (port, _, data) in values {
         given
-            .set(&graph, &format!("input_{port}"), Data::Image(Arc::new(img)))
+            .set(&graph, &format!("input_{port}"), data)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     }
     let rt = runtime(threads)?;
@@ -570,21 +590,37 @@ fn last_operator_seconds() -> Option<f64> {
     LAST_OPERATOR_SECONDS.with(|last| last.get())
 }
 
+/// The host operator that gives a value for a port of `kind`.
+fn given_op_for(kind: &PortKind) -> &'static str {
+    use mmpipe_host::given::{GIVEN_OP, GIVEN_PATH_OP, GIVEN_SCALAR_OP, GIVEN_TABLE_OP};
+    match kind {
+        PortKind::Image(_) => GIVEN_OP,
+        PortKind::Scalar => GIVEN_SCALAR_OP,
+        PortKind::Path => GIVEN_PATH_OP,
+        PortKind::Table => GIVEN_TABLE_OP,
+    }
+}
+
+fn type_name(value: &Bound<'_, PyAny>) -> String {
+    value.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+}
+
 /// The pipeline `given nodes → op`, validated.
 fn call_graph(
     py: Python<'_>,
     registry: &Registry,
     op: &str,
-    images: &[(String, HostImage)],
+    values: &[(String, &'static str, Data)],
     params: &[(String, String)],
 ) -> PyResult<Graph> {
     let mut p = PipelineBuilder::new(format!("mmpipe.ops.{op}"));
     p.node(op, op);
-    for (port, img) in images {
+    for (port, given_op, data) in values {
         let id = format!("input_{port}");
-        p.node(&id, mmpipe_host::given::GIVEN_OP)
-            .param(&id, "format", mmpipe_host::given::GivenFormat::name(img.format()))
-            .connect(op, port, &id);
+        p.node(&id, given_op).connect(op, port, &id);
+        if let Data::Image(img) = data {
+            p.param(&id, "format", mmpipe_host::given::GivenFormat::name(img.format()));
+        }
     }
     for (name, value) in params {
         let text = p.text(&format!("{op}({name}=...)"), &format!("{name}={value}"));

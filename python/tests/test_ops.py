@@ -51,8 +51,9 @@ def cli_value(value):
 
 
 def test_every_operator_is_a_function_with_its_schema():
-    names = {s for p in mmpipe.plugins() for s in p.operators} - {"given"}
+    names = {s for p in mmpipe.plugins() for s in p.operators} - mmpipe.ops._HOST_SOURCES
     assert len(names) >= 30
+    assert not hasattr(mmpipe.ops, "given"), "the host's sources are arguments, not functions"
     for name in names:
         function = getattr(mmpipe.ops, name)
         schema = mmpipe.inspect(name)
@@ -122,6 +123,162 @@ def test_scalar_and_path_outputs_equal_the_command_line(cli, tmp_path):
     assert got.reached == expected["reached"]
     assert got.path == expected["path"]
     assert isinstance(got.path["points"], list)
+
+
+def write_benchmark_files(folder):
+    """A tiny Moving AI map and scenario and a ROS occupancy grid."""
+    rows = ["..........", "..@@@.....", "..@@@..T..", "..........", "....@@@@..", ".........."]
+    (folder / "tiny.map").write_text("type octile\nheight 6\nwidth 10\nmap\n" + "\n".join(rows) + "\n")
+    (folder / "tiny.map.scen").write_text(
+        "version 1\n0\ttiny.map\t10\t6\t0\t0\t9\t5\t10.24264069\n1\ttiny.map\t10\t6\t1\t5\t8\t0\t8.41421356\n"
+    )
+    pgm = np.full((6, 10), 254, np.uint8)
+    pgm[2:4, 3:6] = 0
+    pgm[0, 0] = 205
+    (folder / "room.pgm").write_bytes(b"P5\n10 6\n255\n" + pgm.tobytes())
+    (folder / "room.yaml").write_text(
+        "image: room.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+
+
+def test_sources_writers_and_the_remaining_operators_equal_the_command_line(cli, tmp_path):
+    """With IMAGE_CASES and the scalar/path test, every shipped operator is
+    compared with the command line on the same input."""
+    write_benchmark_files(tmp_path)
+    covered = {c[0] for c in IMAGE_CASES} | {"delta_p", "landmap", "weighted_planner"}
+
+    def apply_out(op, ins, params, json_out=False, port="image"):
+        args = ["apply", op]
+        for in_port, array in ins.items():
+            np.save(tmp_path / f"in-{in_port}.npy", array)
+            args += ["--in", f"{in_port}={tmp_path / f'in-{in_port}.npy'}"]
+        for name, value in params.items():
+            args += ["--param", f"{name}={cli_value(value)}"]
+        if json_out:
+            return json.loads(cli(*args, "--json").stdout)
+        cli(*args, "--out", f"{port}={tmp_path / 'out.npy'}")
+        return np.load(tmp_path / "out.npy")
+
+    def same(a, b):
+        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+
+    # Sources.
+    for op, params, port in [
+        ("scene", {"width": 50, "height": 40, "seed": 3}, "image"),
+        ("room", {"width": 60, "height": 45, "seed": 2}, "image"),
+        ("load_map", {"path": str(tmp_path / "tiny.map")}, "map"),
+        ("load_occupancy", {"path": str(tmp_path / "room.yaml")}, "map"),
+    ]:
+        got = getattr(mmpipe.ops, op)(**params)
+        got = got[0] if isinstance(got, tuple) else got
+        assert same(got, apply_out(op, {}, params, port=port)), op
+        covered.add(op)
+    np.save(tmp_path / "photo.npy", noise((20, 30), np.uint16))
+    assert same(mmpipe.ops.load(path=str(tmp_path / "photo.npy")), apply_out("load", {}, {"path": str(tmp_path / "photo.npy")}))
+    covered.add("load")
+    scen = {"path": str(tmp_path / "tiny.map.scen"), "index": 1}
+    got = mmpipe.ops.scenario(**scen)
+    expected = apply_out("scenario", {}, scen, json_out=True)
+    assert got.problem == expected["problem"] and got.optimal_length == expected["optimal_length"]
+    assert got.problems == expected["problems"]
+    covered.add("scenario")
+
+    # Image operators not in IMAGE_CASES.
+    grid = mmpipe.ops.load_map(path=str(tmp_path / "tiny.map"))
+    land = mmpipe.ops.landmap(grid, se="square:3", step=8)
+    quad = {"src": [0, 0, 29, 0, 29, 19, 0, 19], "dst": [2, 1, 27, 3, 25, 18, 1, 16]}
+    photo = noise((20, 30), np.uint8)
+    assert same(mmpipe.ops.warp_perspective(photo, **quad), apply_out("warp_perspective", {"image": photo}, quad))
+    view = {"scale": 0.5, "width": 120, "height": 90}
+    assert same(mmpipe.ops.render_3d(land, **view), apply_out("render_3d", {"landmap": land}, view))
+    gradient, laplacian = noise((30, 40), np.float32, seed=1), noise((30, 40), np.float32, seed=2) - 127
+    symbols = mmpipe.ops.symbol_map(gradient, laplacian, threshold={"fraction_of_max": 0.3})
+    assert same(symbols.image, apply_out("symbol_map", {"gradient": gradient, "laplacian": laplacian},
+                                         {"threshold": {"fraction_of_max": 0.3}}))
+    assert symbols.mgt == apply_out("symbol_map", {"gradient": gradient, "laplacian": laplacian},
+                                    {"threshold": {"fraction_of_max": 0.3}}, json_out=True)["mgt"]
+    covered |= {"warp_perspective", "render_3d", "symbol_map"}
+
+    # Planners.
+    ends = {"start": [0, 0], "goal": [9, 5]}
+    got = mmpipe.ops.astar(grid, **ends, **{"lambda_": 0.0})
+    expected = apply_out("astar", {"map": grid}, {**ends, "lambda": 0.0}, json_out=True)
+    assert got.path == expected["path"] and got.reached == expected["reached"]
+    got = mmpipe.ops.hill_climb(land, start=[0, 0])
+    assert got == apply_out("hill_climb", {"landmap": land}, {"start": [0, 0]}, json_out=True)["path"]
+    covered |= {"astar", "hill_climb"}
+
+    # Operators with scalar or path inputs, and the writers: through a
+    # pipeline run by the command, against the same steps from Python.
+    np.save(tmp_path / "g.npy", gradient)
+    np.save(tmp_path / "l.npy", laplacian)
+    np.save(tmp_path / "land.npy", land)
+    pipeline = tmp_path / "rest.toml"
+    pipeline.write_text(f"""
+[pipeline]
+name = "the operators apply cannot feed"
+output_dir = "{tmp_path / 'cli'}"
+
+[nodes.g]
+op = "load"
+path = "g.npy"
+[nodes.l]
+op = "load"
+path = "l.npy"
+[nodes.symbols]
+op = "symbol_map"
+inputs = {{ gradient = "g", laplacian = "l" }}
+threshold = {{ fraction_of_max = 0.3 }}
+[nodes.binary]
+op = "binarize_symbols"
+inputs = {{ symbols = "symbols.image", mgt = "symbols.mgt" }}
+[nodes.save_binary]
+op = "save"
+inputs = {{ image = "binary" }}
+path = "binary.npy"
+[nodes.land]
+op = "load"
+path = "land.npy"
+[nodes.plan]
+op = "weighted_planner"
+inputs = {{ landmap = "land" }}
+start = [0, 0]
+goal = [9, 5]
+[nodes.overlay]
+op = "render_path"
+inputs = {{ landmap = "land", path = "plan.path" }}
+[nodes.save_overlay]
+op = "save"
+inputs = {{ image = "overlay" }}
+path = "overlay.png"
+[nodes.save_route]
+op = "save_path"
+inputs = {{ path = "plan.path" }}
+path = "route.json"
+""")
+    cli("run", pipeline)
+    binary = mmpipe.ops.binarize_symbols(symbols.image, symbols.mgt)
+    assert same(binary, np.load(tmp_path / "cli" / "binary.npy"))
+    plan = mmpipe.ops.weighted_planner(land, start=[0, 0], goal=[9, 5])
+    overlay = mmpipe.ops.render_path(land, plan.path)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    mmpipe.ops.save(overlay, path=str(mine / "overlay.png"))
+    mmpipe.ops.save_path(plan.path, path_=str(mine / "route.json"))
+    for name in ("overlay.png", "route.json"):
+        assert (mine / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    covered |= {"binarize_symbols", "render_path", "save", "save_path"}
+
+    every = {s for p in mmpipe.plugins() for s in p.operators} - mmpipe.ops._HOST_SOURCES
+    assert covered >= every, f"not compared with the command line: {sorted(every - covered)}"
+
+
+def test_value_inputs_are_checked_and_name_their_port():
+    symbols = mmpipe.ops.symbol_map(noise((9, 9), np.float32), noise((9, 9), np.float32))
+    with pytest.raises(TypeError, match="input `mgt` of binarize_symbols takes a number"):
+        mmpipe.ops.binarize_symbols(symbols.image, "high")
+    with pytest.raises(TypeError, match="input `path` of render_path takes a path"):
+        mmpipe.ops.render_path(noise((9, 9), np.uint8), 3.0)
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32, np.float64])

@@ -12,6 +12,9 @@
 //! [`Runtime::run_given`](crate::Runtime::run_given) puts them on those
 //! nodes' outputs instead of running them.
 //!
+//! Values other than images (a scalar, a path, a table) are given the same
+//! way, through `given_scalar`, `given_path` and `given_table` nodes.
+//!
 //! `given` is a real operator, called through the same ABI as every other
 //! (registered in-process with [`Registry::add_given_operator`]), so the
 //! validator, planner and executor need no special case: a `given` node
@@ -91,13 +94,97 @@ impl Operator for GivenImage {
     }
 }
 
+params! {
+    /// `given_scalar`, `given_path` and `given_table` take no parameters.
+    #[derive(Debug, Clone)]
+    pub struct NoParams {}
+}
+
+/// The operators for given values other than images: a scalar (the
+/// threshold a program computed), a path (a route planned elsewhere), a
+/// table.
+#[derive(Debug, Clone, Copy)]
+pub struct GivenValue {
+    kind: ValueKind,
+}
+
+/// Which value a [`GivenValue`] gives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ValueKind {
+    Scalar,
+    Path,
+    Table,
+}
+
+impl ValueKind {
+    const ALL: [ValueKind; 3] = [ValueKind::Scalar, ValueKind::Path, ValueKind::Table];
+
+    fn op(self) -> &'static str {
+        match self {
+            ValueKind::Scalar => GIVEN_SCALAR_OP,
+            ValueKind::Path => GIVEN_PATH_OP,
+            ValueKind::Table => GIVEN_TABLE_OP,
+        }
+    }
+
+    fn port(self) -> PortSpec {
+        match self {
+            ValueKind::Scalar => PortSpec::scalar("value").doc("The given number."),
+            ValueKind::Path => PortSpec::path("value").doc("The given path."),
+            ValueKind::Table => PortSpec::table("value").doc("The given table."),
+        }
+    }
+}
+
+/// The name of the host's operator for a given scalar.
+pub const GIVEN_SCALAR_OP: &str = "given_scalar";
+/// The name of the host's operator for a given path.
+pub const GIVEN_PATH_OP: &str = "given_path";
+/// The name of the host's operator for a given table.
+pub const GIVEN_TABLE_OP: &str = "given_table";
+
+/// Whether `op` is one of the host's operators for given values.
+pub fn is_given_op(op: &str) -> bool {
+    op == GIVEN_OP || ValueKind::ALL.iter().any(|k| k.op() == op)
+}
+
+impl Operator for GivenValue {
+    type Params = NoParams;
+
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            self.kind.op(),
+            "A value given by the program that runs the pipeline",
+        )
+        .description(
+            "A source whose value the embedding program hands to the host for each run \
+                 (see `given`); it is never read from a file.",
+        )
+        .output(self.kind.port())
+    }
+
+    fn run(&self, _ctx: &RunContext<'_>, _params: &NoParams) -> Result<(), OpError> {
+        Err(OpError::new(
+            ErrorKind::InvalidInput,
+            "no value was given for this input (give it with the run's inputs)",
+        ))
+    }
+}
+
 mod entry {
-    mmpipe_plugin_api::export_plugin!(@linked "host", env!("CARGO_PKG_VERSION"), [super::GivenImage]);
+    use super::{GivenImage, GivenValue, ValueKind};
+    mmpipe_plugin_api::export_plugin!(@linked "host", env!("CARGO_PKG_VERSION"), [
+        GivenImage,
+        GivenValue { kind: ValueKind::Scalar },
+        GivenValue { kind: ValueKind::Path },
+        GivenValue { kind: ValueKind::Table }
+    ]);
 }
 
 impl Registry {
-    /// Registers the host's `given` operator (see the [module](self)), for
-    /// programs that give images in memory. Idempotent.
+    /// Registers the host's `given` operators (see the [module](self)):
+    /// `given` for images, `given_scalar`, `given_path` and `given_table`
+    /// for other values, for programs that give them in memory. Idempotent.
     pub fn add_given_operator(&mut self) {
         if self.providers(GIVEN_OP).is_empty() {
             self.add_linked("host", entry::mmpipe_linked_entry);
@@ -114,6 +201,16 @@ pub enum GiveError {
     /// The node is not a `given` node.
     #[error("node `{0}` is not an input given by the program (its operator is `{1}`)")]
     NotGiven(String, String),
+    /// The value is not of the kind the node gives.
+    #[error("node `{node}` ({op}) cannot give a {given}")]
+    Kind {
+        /// The node.
+        node: String,
+        /// Its operator.
+        op: String,
+        /// What was given.
+        given: String,
+    },
     /// The image's format is not the one validation was told.
     #[error("input `{node}` was declared {declared} but the image given is {given}")]
     Format {
@@ -148,8 +245,21 @@ impl Given {
             .position(|n| n.id == node)
             .ok_or_else(|| GiveError::NoNode(node.to_string()))?;
         let n = &graph.nodes[index];
-        if n.op.schema.name != GIVEN_OP {
-            return Err(GiveError::NotGiven(node.to_string(), n.op.schema.name.clone()));
+        let op = n.op.schema.name.as_str();
+        if !is_given_op(op) {
+            return Err(GiveError::NotGiven(node.to_string(), op.to_string()));
+        }
+        let fits = match &data {
+            Data::Image(_) => op == GIVEN_OP,
+            Data::Scalar(_) => op == GIVEN_SCALAR_OP,
+            Data::Value(_) => op == GIVEN_PATH_OP || op == GIVEN_TABLE_OP,
+        };
+        if !fits {
+            return Err(GiveError::Kind {
+                node: node.to_string(),
+                op: op.to_string(),
+                given: data.describe(),
+            });
         }
         if let Data::Image(img) = &data {
             let declared = n.output_formats.first().and_then(|f| f.first()).copied();
