@@ -699,8 +699,10 @@ impl Pipeline {
                 .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         }
         let rt = runtime(threads)?;
+        // As `mmpipe run`: a sweep's trials table and chart are written
+        // beside its outputs (and listed among the files).
         let out = py
-            .detach(|| rt.run_given(&graph, &given))
+            .detach(|| rt.run_given_with(&graph, &given, &mmpipe_report::SweepFiles))
             .map_err(|errors| run_error(py, &errors))?;
         let sweep = out.sweep.as_ref().map(sweep_json);
         let files = out.files.iter().map(|f| f.display().to_string()).collect();

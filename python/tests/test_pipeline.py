@@ -27,6 +27,17 @@ def test_the_shipped_demo_runs_and_reports_its_sweep(tmp_path):
     assert result["binary"].dtype == np.uint8
 
 
+def test_a_sweep_writes_the_same_trials_table_and_chart_as_the_command(cli, tmp_path):
+    result = mmpipe.Pipeline.load(MGT).run(output_dir=tmp_path / "py")
+    for ext in ("csv", "md", "svg", "png"):
+        assert str(tmp_path / "py" / f"mgt-trials.{ext}") in result.files, ext
+    cli("run", MGT, "--output-dir", tmp_path / "cli")
+    for name in ("mgt-trials.csv", "mgt-trials.md", "segmentation.png", "symbols.png"):
+        assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    table = (tmp_path / "py" / "mgt-trials.csv").read_text().splitlines()
+    assert len(table) == 1 + len(result.sweep.trials)
+
+
 def test_a_sweep_at_the_end_of_its_range_says_so(tmp_path):
     result = mmpipe.Pipeline.load(MGT).run(
         set={"sweep.range": {"start": 0.4, "stop": 0.95, "step": 0.05}}, output_dir=tmp_path
