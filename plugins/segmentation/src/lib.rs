@@ -15,7 +15,7 @@
 //! against the ideal (the `delta_p` operator and the pipeline's `[sweep]`).
 
 use mmpipe_plugin_api::{
-    param_choice, param_enum, params, AnyImage, CheckContext, Image, ImageView, OpError, OpSchema, Operator,
+    param_choice, param_enum, params, AnyImage, CheckContext, ImageView, OpError, OpSchema, Operator,
     ParamError, PixelFormat, PortSpec, RunContext,
 };
 
@@ -54,8 +54,8 @@ impl Threshold {
             Threshold::FractionOfMax(f) => {
                 let max = gradient
                     .rows()
-                    .flatten()
-                    .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+                    .map(row_max)
+                    .fold(f32::NEG_INFINITY, |m, v| if v > m { v } else { m });
                 f * f64::from(max)
             }
             Threshold::Mean => {
@@ -70,7 +70,71 @@ impl Threshold {
     }
 }
 
-/// Eq. 6: the pixel-symbol map for a threshold `mgt`.
+/// The largest value of a row, ignoring NaN (`-inf` for a row of NaN or
+/// an empty one): what folding `if v > m { v } else { m }` from `-inf`
+/// gives, in eight independent lanes so that it vectorizes. The maximum of
+/// a set does not depend on the order it is taken in, except between `-0`
+/// and `+0`, which compare equal: when the lanes' answer is a zero, the
+/// row is folded again in order, so the sign is the plain fold's too.
+pub fn row_max(row: &[f32]) -> f32 {
+    const LANES: usize = 8;
+    let mut lanes = [f32::NEG_INFINITY; LANES];
+    let chunks = row.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (m, &v) in lanes.iter_mut().zip(chunk) {
+            *m = if v > *m { v } else { *m };
+        }
+    }
+    let mut max = f32::NEG_INFINITY;
+    for &v in lanes.iter().chain(tail) {
+        max = if v > max { v } else { max };
+    }
+    if max == 0.0 {
+        return row
+            .iter()
+            .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+    }
+    max
+}
+
+/// The f32 threshold equivalent to comparing f32 gradients with `mgt` in
+/// f64: the smallest f32 `c` with `c >= mgt`, so that for every f32 `rho`,
+/// `rho < c` exactly when `f64::from(rho) < mgt` (a smaller f32 is below
+/// `mgt` because `c` is the smallest not below it; a larger or equal one is
+/// at least `c`, hence at least `mgt`). NaN stays NaN: both comparisons are
+/// then false, as in f64.
+pub fn f32_threshold(mgt: f64) -> f32 {
+    let c = mgt as f32; // nearest, possibly below `mgt`
+    if f64::from(c) >= mgt || c.is_nan() || c == f32::INFINITY {
+        return c;
+    }
+    // The next f32 up (`c` is finite here, and below `mgt`).
+    let bits = c.to_bits();
+    let up = if c == 0.0 {
+        1 // the smallest positive subnormal (from +0 or -0)
+    } else if c > 0.0 {
+        bits + 1
+    } else {
+        bits - 1
+    };
+    f32::from_bits(up)
+}
+
+/// One row of Eq. 6 with the threshold as [`f32_threshold`] gives it: the
+/// fast path of [`symbol_map`], in f32 so that it vectorizes.
+pub fn symbol_row(gradient: &[f32], laplacian: &[f32], threshold: f32, out: &mut [u8]) {
+    // Branch-free (edges in noisy images make branches unpredictable):
+    // 128 where flat, else 255 on the bright side and 0 on the dark one.
+    for ((o, &rho), &lap) in out.iter_mut().zip(gradient).zip(laplacian) {
+        let flat = rho < threshold;
+        let bright = lap >= 0.0;
+        *o = u8::from(flat) * 128 + u8::from(!flat & bright) * 255;
+    }
+}
+
+/// Eq. 6: the pixel-symbol map for a threshold `mgt`, compared in f64: the
+/// plain definition, the reference [`symbol_row`] is tested against.
 pub fn symbol_map(gradient: &ImageView<'_, f32>, laplacian: &ImageView<'_, f32>, mgt: f64, out: &mut [u8]) {
     let w = gradient.width();
     for y in 0..gradient.height() {
@@ -99,14 +163,6 @@ fn gray8<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, u8>, OpEr
         AnyImage::Gray8(v) => Ok(v),
         other => Err(OpError::unsupported_format(port, other.format())),
     }
-}
-
-fn copy_out(ctx: &RunContext<'_>, port: &str, img: &Image<u8>) -> Result<(), OpError> {
-    let mut out = ctx.alloc_for_overwrite::<u8>(port, img.width(), img.height())?;
-    let w = img.width();
-    out.par_rows(ctx, |y, row| {
-        row.copy_from_slice(&img.pixels()[y * w..(y + 1) * w])
-    })
 }
 
 /// The `symbol_map` operator (Eq. 6).
@@ -155,9 +211,11 @@ impl Operator for SymbolMap {
             )));
         }
         let mgt = params.threshold.resolve(&gradient);
-        let mut map = Image::<u8>::new(w, h);
-        symbol_map(&gradient, &laplacian, mgt, map.pixels_mut());
-        copy_out(ctx, "image", &map)?;
+        let threshold = f32_threshold(mgt);
+        let mut map = ctx.alloc_for_overwrite::<u8>("image", w, h)?;
+        map.par_rows(ctx, |y, row| {
+            symbol_row(gradient.row(y), laplacian.row(y), threshold, row)
+        })?;
         ctx.set_scalar("mgt", mgt)
     }
 }
@@ -196,6 +254,24 @@ params! {
 }
 
 impl Rule {
+    /// Binarizes one row of symbols: 255 where [`Rule::apply`] is true, 0
+    /// elsewhere, one vectorizable comparison per rule (the paper's rule as
+    /// `m >= k` with `k` the smallest symbol it accepts, found with
+    /// `apply` itself, so the two agree by construction).
+    pub fn apply_row(self, symbols: &[u8], mgt: f64, out: &mut [u8]) {
+        let set = |o: &mut u8, t: bool| *o = u8::from(t).wrapping_neg();
+        match self {
+            Rule::Edges => out.iter_mut().zip(symbols).for_each(|(o, &m)| set(o, m != 128)),
+            Rule::Bright => out.iter_mut().zip(symbols).for_each(|(o, &m)| set(o, m == 255)),
+            Rule::Dark => out.iter_mut().zip(symbols).for_each(|(o, &m)| set(o, m == 0)),
+            Rule::Paper => match (0..=255u8).find(|&m| self.apply(m, mgt)) {
+                // f64::from(m) >= mgt is monotonic in m.
+                Some(k) => out.iter_mut().zip(symbols).for_each(|(o, &m)| set(o, m >= k)),
+                None => out.fill(0),
+            },
+        }
+    }
+
     /// Whether symbol `m` is true under this rule.
     pub fn apply(self, m: u8, mgt: f64) -> bool {
         match self {
@@ -238,17 +314,14 @@ impl Operator for BinarizeSymbols {
             0.0
         };
         let mut out = ctx.alloc_for_overwrite::<u8>("image", symbols.width(), symbols.height())?;
-        out.par_rows(ctx, |y, row| {
-            for (o, &m) in row.iter_mut().zip(symbols.row(y)) {
-                *o = if rule.apply(m, mgt) { 255 } else { 0 };
-            }
-        })
+        out.par_rows(ctx, |y, row| rule.apply_row(symbols.row(y), mgt, row))
     }
 }
 
 /// Inner boundary of a binary mask: true pixels with at least one false
 /// neighbour in the given connectivity (pixels outside the image are
-/// ignored, so the image border is not a boundary).
+/// ignored, so the image border is not a boundary). The plain definition,
+/// pixel by pixel: the reference [`boundary_row`] is tested against.
 pub fn inner_boundary(mask: &ImageView<'_, u8>, eight_connected: bool, out: &mut [u8]) {
     let (w, h) = (mask.width(), mask.height());
     for y in 0..h {
@@ -313,10 +386,58 @@ impl Operator for Boundary {
     fn run(&self, ctx: &RunContext<'_>, params: &BoundaryParams) -> Result<(), OpError> {
         let mask = gray8(ctx, "mask")?;
         let eight = params.connectivity == 8;
-        let mut out = Image::<u8>::new(mask.width(), mask.height());
-        inner_boundary(&mask, eight, out.pixels_mut());
-        copy_out(ctx, "image", &out)
+        let mut out = ctx.alloc_for_overwrite::<u8>("image", mask.width(), mask.height())?;
+        // Bands of rows, each with one scratch row for the vertical pass.
+        let band_rows = (64 * 1024 / mask.width().max(1)).clamp(1, 256);
+        mmpipe_plugin_api::parallel::for_each_band(ctx, &mut out, band_rows, |y0, band| {
+            let mut column_min = vec![0u8; mask.width()];
+            for y in 0..band.height() {
+                boundary_row(&mask, y0 + y, eight, &mut column_min, band.row_mut(y));
+            }
+        })
     }
+}
+
+/// Row `y` of the inner boundary ([`inner_boundary`], the reference it is
+/// tested against), written so that every loop vectorizes: a pixel is
+/// interior when the minimum of its neighbourhood is non-zero, the
+/// neighbourhood's minimum is a vertical minimum over the rows above and
+/// below (`column_min`, scratch of the mask's width) then a horizontal one,
+/// and rows or columns outside the image are left out of both minima.
+pub fn boundary_row(
+    mask: &ImageView<'_, u8>,
+    y: usize,
+    eight_connected: bool,
+    column_min: &mut [u8],
+    out: &mut [u8],
+) {
+    let w = mask.width();
+    let here = mask.row(y);
+    let above = if y > 0 { mask.row(y - 1) } else { here };
+    let below = if y + 1 < mask.height() {
+        mask.row(y + 1)
+    } else {
+        here
+    };
+    // Vertical minimum: over three rows for 8-connectivity; for
+    // 4-connectivity only the pixels straight above and below join the
+    // row's own horizontal neighbours.
+    for (((m, &a), &c), &b) in column_min.iter_mut().zip(above).zip(here).zip(below) {
+        *m = a.min(c).min(b);
+    }
+    let horizontal: &[u8] = if eight_connected { column_min } else { here };
+    let vertical: &[u8] = column_min;
+    if w == 1 {
+        out[0] = if here[0] != 0 && vertical[0] == 0 { 255 } else { 0 };
+        return;
+    }
+    let pick = |c: u8, least: u8| u8::from((c != 0) & (least == 0)).wrapping_neg();
+    out[0] = pick(here[0], vertical[0].min(horizontal[1]));
+    for x in 1..w - 1 {
+        let least = vertical[x].min(horizontal[x - 1]).min(horizontal[x + 1]);
+        out[x] = pick(here[x], least);
+    }
+    out[w - 1] = pick(here[w - 1], vertical[w - 1].min(horizontal[w - 2]));
 }
 
 mmpipe_plugin_api::export_plugin! {

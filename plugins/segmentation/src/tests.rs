@@ -1,6 +1,6 @@
 use super::*;
 use mmpipe_plugin_api::testing::{self, TestInput};
-use mmpipe_plugin_api::{schema_of, ErrorKind, OwnedImage, ParamEnum, ParamType, Params, Value};
+use mmpipe_plugin_api::{schema_of, ErrorKind, Image, OwnedImage, ParamEnum, ParamType, Params, Value};
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -274,6 +274,35 @@ fn the_threshold_choice_keeps_its_variants() {
     assert_eq!(e.message, "parameter `threshold` has no variant `median`");
 }
 
+#[test]
+fn issue_18_each_rules_row_kernel_agrees_with_the_rule_on_every_symbol() {
+    let symbols: Vec<u8> = (0..=255u8).collect();
+    let mut row = vec![0u8; 256];
+    let thresholds = [
+        f64::NAN,
+        f64::NEG_INFINITY,
+        -3.0,
+        0.0,
+        0.5,
+        1.0,
+        127.5,
+        128.0,
+        200.25,
+        255.0,
+        255.5,
+        1e9,
+    ];
+    for rule in [Rule::Paper, Rule::Edges, Rule::Bright, Rule::Dark] {
+        for &mgt in &thresholds {
+            rule.apply_row(&symbols, mgt, &mut row);
+            for m in 0..=255u8 {
+                let want = if rule.apply(m, mgt) { 255 } else { 0 };
+                assert_eq!(row[m as usize], want, "{rule:?} m {m} mgt {mgt}");
+            }
+        }
+    }
+}
+
 proptest! {
     #[test]
     fn boundary_is_mask_minus_its_erosion(w in 1usize..12, h in 1usize..12, seed in any::<u64>()) {
@@ -298,5 +327,64 @@ proptest! {
                 prop_assert_eq!(out[y * w + x] == 255, inside && !eroded);
             }
         }
+    }
+
+    #[test]
+    fn issue_18_the_row_kernel_gives_the_reference_boundary(
+        w in 1usize..40,
+        h in 1usize..12,
+        eight in any::<bool>(),
+        density in 1u64..6,
+        seed in any::<u64>(),
+    ) {
+        let mask = Image::from_fn(w, h, |x, y| {
+            let s = (seed ^ (x as u64 * 0x9E37_79B9) ^ (y as u64 * 0x85EB_CA6B)).wrapping_mul(6364136223846793005);
+            // Any non-zero value is true, not only 255.
+            if (s >> 33) % density == 0 { 0 } else { 1 + ((s >> 40) % 255) as u8 }
+        });
+        let mut reference = vec![0u8; w * h];
+        inner_boundary(&mask.view(), eight, &mut reference);
+        let mut scratch = vec![0u8; w];
+        let mut row = vec![0u8; w];
+        for y in 0..h {
+            boundary_row(&mask.view(), y, eight, &mut scratch, &mut row);
+            prop_assert_eq!(&row[..], &reference[y * w..(y + 1) * w], "row {}", y);
+        }
+    }
+
+    #[test]
+    fn issue_18_the_f32_threshold_compares_as_f64_does(mgt in any::<f64>(), rho in any::<f32>(), near in -3i32..=3) {
+        let c = f32_threshold(mgt);
+        // Values near the threshold, where rounding could differ.
+        let around = f32::from_bits((mgt as f32).to_bits().wrapping_add(near as u32));
+        for r in [rho, around, mgt as f32, -(mgt as f32)] {
+            prop_assert_eq!(r < c, f64::from(r) < mgt, "rho {} mgt {} c {}", r, mgt, c);
+        }
+    }
+
+    #[test]
+    fn issue_18_the_symbol_row_gives_the_reference_map(w in 1usize..40, h in 1usize..6, f in 0.0f64..1.0, seed in any::<u64>()) {
+        let value = |x: usize, y: usize, k: u64| {
+            let s = (seed ^ k ^ (x as u64 * 0x9E37_79B9) ^ (y as u64 * 0x85EB_CA6B)).wrapping_mul(6364136223846793005);
+            ((s >> 40) % 512) as f32 / 7.0 - 20.0
+        };
+        let gradient = Image::from_fn(w, h, |x, y| value(x, y, 1).abs());
+        let laplacian = Image::from_fn(w, h, |x, y| value(x, y, 2));
+        let mgt = Threshold::FractionOfMax(f).resolve(&gradient.view());
+        let mut reference = vec![0u8; w * h];
+        symbol_map(&gradient.view(), &laplacian.view(), mgt, &mut reference);
+        let mut row = vec![0u8; w];
+        for y in 0..h {
+            symbol_row(gradient.view().row(y), laplacian.view().row(y), f32_threshold(mgt), &mut row);
+            prop_assert_eq!(&row[..], &reference[y * w..(y + 1) * w]);
+        }
+    }
+
+    #[test]
+    fn issue_18_the_lane_maximum_is_the_plain_fold(values in proptest::collection::vec(
+        prop_oneof![any::<f32>(), Just(0.0f32), Just(-0.0f32), Just(f32::NAN), -5.0f32..5.0], 0..70)) {
+        let plain = values.iter().fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+        let fast = row_max(&values);
+        prop_assert_eq!(fast.to_bits(), plain.to_bits(), "{:?}", values);
     }
 }
