@@ -99,7 +99,7 @@ mod window;
 
 pub use chessboard::chessboard_chamfer;
 pub use columns::{vertical_pass, ColumnDistances, ColumnValue, Columns, BAND, INF};
-pub use delta_p::delta_p;
+pub use delta_p::{delta_p, delta_p_with, IdealSide};
 pub use lane::Lane;
 pub(crate) use minplus::{prefix_minplus, prefix_minplus_sparse, suffix_minplus, suffix_minplus_sparse};
 pub use rows::{row_values, row_values_exact, write_row, RowScratch, RowValues};

@@ -194,9 +194,44 @@ impl Operator for DeltaP {
                 "the images have no pixels; delta_p is undefined",
             ));
         }
-        let value = kernels::delta_p(ctx, ideal, estimate, params.p, params.c)?;
+        let side = ideal_side(ctx, ideal, params.c)?;
+        let value = kernels::delta_p_with(ctx, ideal, estimate, side.as_deref(), params.p, params.c)?;
         ctx.set_scalar("delta_p", value)
     }
+}
+
+/// The ideal's distances of the last `delta_p` call, kept for the next.
+///
+/// A sweep compares every trial's estimate with one ideal (the MGT flow's
+/// boundary of the ground truth), and half of Δp's work is the ideal's
+/// distance transform. So the operator keeps the last ideal's clamped
+/// distances, with a copy of the ideal itself, and reuses them when the
+/// next call's ideal is the same image (same size, same `c`, the same
+/// bytes: a comparison costs one read of the image, against a distance
+/// transform). The result is the same to the last bit either way
+/// (`kernels::delta_p_with`). One entry, for images up to
+/// [`CACHED_PIXELS`]; it holds about 2 bytes per pixel (9 for `c` above
+/// the window paths' budget) until the next call replaces it.
+static LAST_IDEAL: std::sync::Mutex<Option<std::sync::Arc<kernels::IdealSide>>> = std::sync::Mutex::new(None);
+
+/// The largest ideal, in pixels, whose distances are kept between calls.
+pub const CACHED_PIXELS: usize = 1 << 26;
+
+fn ideal_side(
+    ctx: &RunContext<'_>,
+    ideal: ImageView<'_, u8>,
+    c: f64,
+) -> Result<Option<std::sync::Arc<kernels::IdealSide>>, OpError> {
+    if ideal.width() * ideal.height() > CACHED_PIXELS {
+        return Ok(None);
+    }
+    let last = LAST_IDEAL.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    if let Some(side) = last.filter(|side| side.matches(&ideal, c)) {
+        return Ok(Some(side));
+    }
+    let side = std::sync::Arc::new(kernels::IdealSide::new(ctx, ideal, c)?);
+    *LAST_IDEAL.lock().unwrap_or_else(|e| e.into_inner()) = Some(side.clone());
+    Ok(Some(side))
 }
 
 mmpipe_plugin_api::export_plugin! {

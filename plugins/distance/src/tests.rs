@@ -286,6 +286,21 @@ proptest! {
     }
 
     #[test]
+    fn issue_18_the_ideals_kept_side_gives_the_same_bits(
+        (a, b) in (1usize..40, 1usize..30).prop_flat_map(|(w, h)| (sparse_image(w..w + 1, h..h + 1), binary_image(w..w + 1, h..h + 1))),
+        p in prop_oneof![Just(1.0), Just(2.0), 1.0f64..4.0],
+        // The three row kinds: u8 windows, i16 windows, the linear scans.
+        c in prop_oneof![Just(5.0), Just(9.0), Just(14.0), Just(40.0), 0.1f64..60.0],
+    ) {
+        let side = kernels::IdealSide::new(&Threads::new(2), a.view(), c).unwrap();
+        prop_assert!(side.matches(&a.view(), c));
+        prop_assert!(!side.matches(&a.view(), c + 1.0));
+        let plain = kernels::delta_p(&Serial, a.view(), b.view(), p, c).unwrap();
+        let kept = kernels::delta_p_with(&Threads::new(3), a.view(), b.view(), Some(&side), p, c).unwrap();
+        prop_assert_eq!(plain.to_bits(), kept.to_bits());
+    }
+
+    #[test]
     fn delta_p_on_sparse_images_equals_brute_force(
         (a, b) in (20usize..50, 1usize..30).prop_flat_map(|(w, h)| (sparse_image(w..w + 1, h..h + 1), sparse_image(w..w + 1, h..h + 1))),
         c in prop_oneof![Just(5.0), 10.0f64..40.0],
@@ -649,4 +664,57 @@ fn reused_scratch_gives_the_same_results() {
             check(img, to, "euclidean", Metric::Euclidean);
         }
     }
+}
+
+#[test]
+fn issue_18_delta_p_reuses_the_ideal_only_while_it_is_the_same_image() {
+    let blob = |cx: i64, cy: i64, r: i64| {
+        Image::from_fn(64, 48, |x, y| {
+            let (dx, dy) = (x as i64 - cx, y as i64 - cy);
+            if dx * dx + dy * dy <= r * r {
+                255u8
+            } else {
+                0
+            }
+        })
+    };
+    let score = |ideal: &Image<u8>, estimate: &Image<u8>| {
+        let out = testing::run(
+            &DeltaP,
+            &[
+                ("ideal", TestInput::from(ideal.clone())),
+                ("estimate", TestInput::from(estimate.clone())),
+            ],
+            &[],
+        )
+        .unwrap();
+        out.scalar("delta_p")
+    };
+    let plain = |ideal: &Image<u8>, estimate: &Image<u8>| {
+        kernels::delta_p(&Serial, ideal.view(), estimate.view(), 2.0, 5.0).unwrap()
+    };
+    let (ideal, other_ideal) = (blob(30, 20, 10), blob(31, 20, 10));
+    // A sweep: one ideal, several estimates; then the ideal changes by one
+    // pixel column, and back.
+    for (i, e) in [blob(28, 22, 9), blob(30, 20, 12), blob(10, 10, 5)]
+        .iter()
+        .enumerate()
+    {
+        assert_eq!(
+            score(&ideal, e).to_bits(),
+            plain(&ideal, e).to_bits(),
+            "trial {i}"
+        );
+    }
+    let e = blob(29, 21, 11);
+    assert_eq!(
+        score(&other_ideal, &e).to_bits(),
+        plain(&other_ideal, &e).to_bits()
+    );
+    assert_eq!(score(&ideal, &e).to_bits(), plain(&ideal, &e).to_bits());
+    assert_ne!(
+        plain(&ideal, &e),
+        plain(&other_ideal, &e),
+        "the two ideals differ"
+    );
 }

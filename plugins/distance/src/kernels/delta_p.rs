@@ -236,6 +236,132 @@ pub fn delta_p<P: Parallel + ?Sized>(
     p: f64,
     c: f64,
 ) -> Result<f64, OpError> {
+    delta_p_with(par, a, b, None, p, c)
+}
+
+/// The clamped squared distances of every row of one image for a cut-off
+/// `c` (what [`delta_p`] computes for each side), kept so that a sweep,
+/// which compares many estimates with one ideal, computes the ideal's once
+/// ([`IdealSide::matches`] says whether it is still the same image).
+#[derive(Debug)]
+pub struct IdealSide {
+    width: usize,
+    height: usize,
+    c_bits: u64,
+    /// The image the values are of, packed (compared byte for byte).
+    mask: Vec<u8>,
+    values: SideValues,
+}
+
+#[derive(Debug)]
+enum SideValues {
+    Window8(Vec<u8>),
+    Window16(Vec<i16>),
+    Exact(Vec<u64>),
+}
+
+impl IdealSide {
+    /// The side of `a` for cut-off `c`: the same values [`delta_p`] would
+    /// compute for it, row by row.
+    pub fn new<P: Parallel + ?Sized>(par: &P, a: ImageView<'_, u8>, c: f64) -> Result<Self, OpError> {
+        let (w, h) = (a.width(), a.height());
+        let cols = vertical_pass(par, a, true)?;
+        let needed = (c.floor() as usize).saturating_add(1);
+        let mut values = if needed > EUCLIDEAN_BUDGET {
+            SideValues::Exact(vec![0; w * h])
+        } else if needed <= CLAMPED_BUDGET {
+            SideValues::Window8(vec![0; w * h])
+        } else {
+            SideValues::Window16(vec![0; w * h])
+        };
+        let chunk = w * ROWS_PER_CHUNK;
+        fn fill<T: Copy + Send, P: Parallel + ?Sized>(
+            par: &P,
+            out: &mut [T],
+            chunk: usize,
+            w: usize,
+            row: impl Fn(usize, &mut RowScratch, &mut [T]) + Sync,
+        ) -> Result<(), OpError> {
+            mmpipe_plugin_api::parallel::for_each_chunk(par, out, chunk, |i, rows| {
+                let mut sc = RowScratch::new(w);
+                for (k, out_row) in rows.chunks_mut(w).enumerate() {
+                    row(i * ROWS_PER_CHUNK + k, &mut sc, out_row);
+                }
+            })
+        }
+        let wrong = || unreachable!("the row kind follows from c alone");
+        match &mut values {
+            SideValues::Window8(v) => fill(par, v, chunk, w, |y, sc, out| {
+                match clamped_row(&cols, y, c, sc) {
+                    RowValues::Window8(r) => out.copy_from_slice(r),
+                    _ => wrong(),
+                }
+            })?,
+            SideValues::Window16(v) => fill(par, v, chunk, w, |y, sc, out| {
+                match clamped_row(&cols, y, c, sc) {
+                    RowValues::Window16(r) => out.copy_from_slice(r),
+                    _ => wrong(),
+                }
+            })?,
+            SideValues::Exact(v) => fill(par, v, chunk, w, |y, sc, out| {
+                match clamped_row(&cols, y, c, sc) {
+                    RowValues::Exact(r) => out.copy_from_slice(r),
+                    _ => wrong(),
+                }
+            })?,
+        }
+        let mut mask = Vec::with_capacity(w * h);
+        for y in 0..h {
+            mask.extend_from_slice(a.row(y));
+        }
+        Ok(IdealSide {
+            width: w,
+            height: h,
+            c_bits: c.to_bits(),
+            mask,
+            values,
+        })
+    }
+
+    /// Whether these are the values of image `a` for cut-off `c`: the same
+    /// size, the same `c`, the same bytes.
+    pub fn matches(&self, a: &ImageView<'_, u8>, c: f64) -> bool {
+        (a.width(), a.height()) == (self.width, self.height)
+            && c.to_bits() == self.c_bits
+            && (0..self.height).all(|y| a.row(y) == &self.mask[y * self.width..(y + 1) * self.width])
+    }
+
+    /// Bytes held (for a cache's accounting).
+    pub fn bytes(&self) -> usize {
+        self.mask.len()
+            + match &self.values {
+                SideValues::Window8(v) => v.len(),
+                SideValues::Window16(v) => v.len() * 2,
+                SideValues::Exact(v) => v.len() * 8,
+            }
+    }
+
+    fn row(&self, y: usize) -> RowValues<'_> {
+        let r = y * self.width..(y + 1) * self.width;
+        match &self.values {
+            SideValues::Window8(v) => RowValues::Window8(&v[r]),
+            SideValues::Window16(v) => RowValues::Window16(&v[r]),
+            SideValues::Exact(v) => RowValues::Exact(&v[r]),
+        }
+    }
+}
+
+/// [`delta_p`] with the side of `a` already computed (`Some`, which must
+/// be [`IdealSide::new`] of `a` and `c`: the result is then the same to the
+/// last bit, since the same values are summed in the same order).
+pub fn delta_p_with<P: Parallel + ?Sized>(
+    par: &P,
+    a: ImageView<'_, u8>,
+    b: ImageView<'_, u8>,
+    a_side: Option<&IdealSide>,
+    p: f64,
+    c: f64,
+) -> Result<f64, OpError> {
     if (a.width(), a.height()) != (b.width(), b.height()) {
         return Err(OpError::invalid_input(format!(
             "the images differ in size: {}x{} and {}x{}",
@@ -249,7 +375,11 @@ pub fn delta_p<P: Parallel + ?Sized>(
     if w == 0 || h == 0 {
         return Ok(0.0);
     }
-    let cols_a = vertical_pass(par, a, true)?;
+    debug_assert!(a_side.is_none_or(|side| side.matches(&a, c)));
+    let cols_a = match a_side {
+        Some(_) => None,
+        None => Some(vertical_pass(par, a, true)?),
+    };
     let cols_b = vertical_pass(par, b, true)?;
     let clamp = Clamp::new(c);
     let power = if p == 1.0 {
@@ -273,7 +403,11 @@ pub fn delta_p<P: Parallel + ?Sized>(
             let y0 = band * ROWS_PER_CHUNK;
             let mut sum = 0.0;
             for y in y0..h.min(y0 + ROWS_PER_CHUNK) {
-                let va = clamped_row(&cols_a, y, c, &mut sa);
+                let va = match (a_side, &cols_a) {
+                    (Some(side), _) => side.row(y),
+                    (None, Some(cols)) => clamped_row(cols, y, c, &mut sa),
+                    (None, None) => unreachable!("no side without columns"),
+                };
                 let vb = clamped_row(&cols_b, y, c, &mut sb);
                 match (&pairs, va, vb) {
                     (Some(pairs), RowValues::Window8(x), RowValues::Window8(y)) => {
