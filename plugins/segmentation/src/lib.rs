@@ -433,9 +433,15 @@ pub fn boundary_row(
     }
     let pick = |c: u8, least: u8| u8::from((c != 0) & (least == 0)).wrapping_neg();
     out[0] = pick(here[0], vertical[0].min(horizontal[1]));
-    for x in 1..w - 1 {
-        let least = vertical[x].min(horizontal[x - 1]).min(horizontal[x + 1]);
-        out[x] = pick(here[x], least);
+    // Zipped slices rather than indices, so that no bound is checked in
+    // the loop and it vectorizes.
+    let inner = out[1..w - 1]
+        .iter_mut()
+        .zip(&here[1..w - 1])
+        .zip(&vertical[1..w - 1])
+        .zip(horizontal[..w - 2].iter().zip(&horizontal[2..]));
+    for (((o, &c), &v), (&left, &right)) in inner {
+        *o = pick(c, v.min(left).min(right));
     }
     out[w - 1] = pick(here[w - 1], vertical[w - 1].min(horizontal[w - 2]));
 }
