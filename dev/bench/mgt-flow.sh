@@ -63,5 +63,15 @@ done
     --set 'sweep.values=[0.95, 0.9, 0.85, 0.8, 0.75]' 2>&1 >/dev/null | grep -v '^wrote'
   echo '```'
 } >> "$work/report.md"
+# Sections measured by hand (before/after comparisons) live below the
+# marker and are kept across regenerations.
+marker='<!-- kept by mgt-flow.sh: hand-measured sections below -->'
+{
+  echo
+  echo "$marker"
+  if [ -f docs/benchmarks-mgt.md ] && grep -qF "$marker" docs/benchmarks-mgt.md; then
+    sed -n "/$marker/,\$p" docs/benchmarks-mgt.md | tail -n +2
+  fi
+} >> "$work/report.md"
 cp "$work/report.md" docs/benchmarks-mgt.md
 echo "wrote docs/benchmarks-mgt.md"
