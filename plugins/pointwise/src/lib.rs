@@ -162,9 +162,13 @@ fn binarize<T: otsu::ExactF32>(
     } else {
         otsu::floor_f32(t)
     };
+    // 0xFF or 0x00 from the comparison, flipped to `bg` when not above
+    // (`fg` and `bg` are 255 and 0, one way or the other): no branch, so
+    // noisy images cost what smooth ones do, and the loop vectorizes.
+    debug_assert_eq!(fg ^ bg, 255);
     out.par_rows(ctx, |y, row| {
         for (o, &p) in row.iter_mut().zip(src.row(y)) {
-            *o = if p.to_f32() > t32 { fg } else { bg };
+            *o = u8::from(p.to_f32() > t32).wrapping_neg() ^ bg;
         }
     })
 }
