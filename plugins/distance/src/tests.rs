@@ -287,7 +287,12 @@ proptest! {
 
     #[test]
     fn issue_18_the_ideals_kept_side_gives_the_same_bits(
-        (a, b) in (1usize..40, 1usize..30).prop_flat_map(|(w, h)| (sparse_image(w..w + 1, h..h + 1), binary_image(w..w + 1, h..h + 1))),
+        (a, b) in (1usize..40, 1usize..30).prop_flat_map(|(w, h)| (
+            // Dense and sparse ideals: for a large c the kind of each row
+            // (window or linear scans) depends on the row.
+            prop_oneof![sparse_image(w..w + 1, h..h + 1), binary_image(w..w + 1, h..h + 1)],
+            binary_image(w..w + 1, h..h + 1),
+        )),
         p in prop_oneof![Just(1.0), Just(2.0), 1.0f64..4.0],
         // The three row kinds: u8 windows, i16 windows, the linear scans.
         c in prop_oneof![Just(5.0), Just(9.0), Just(14.0), Just(40.0), 0.1f64..60.0],
@@ -717,4 +722,20 @@ fn issue_18_delta_p_reuses_the_ideal_only_while_it_is_the_same_image() {
         plain(&other_ideal, &e),
         "the two ideals differ"
     );
+}
+
+#[test]
+fn issue_18_a_kept_side_for_a_large_cut_off_keeps_each_rows_own_kind() {
+    // For c beyond the window paths' budget each row picks the window path
+    // or the linear scans by its own distances (the fuzz target found it
+    // with a c near the parameter's upper range): a dense top half and an
+    // empty bottom half get both kinds in one image.
+    let a = Image::from_fn(37, 40, |x, y| if y < 20 && (x + y) % 3 != 0 { 255u8 } else { 0 });
+    let b = Image::from_fn(37, 40, |x, y| if (x * 7 + y) % 5 == 0 { 255u8 } else { 0 });
+    for c in [12.0, 40.0, 100.0, 1e6, 1e300] {
+        let side = kernels::IdealSide::new(&Serial, a.view(), c).unwrap();
+        let plain = kernels::delta_p(&Serial, a.view(), b.view(), 2.0, c).unwrap();
+        let kept = kernels::delta_p_with(&Serial, a.view(), b.view(), Some(&side), 2.0, c).unwrap();
+        assert_eq!(plain.to_bits(), kept.to_bits(), "c {c}");
+    }
 }

@@ -250,11 +250,15 @@ pub struct IdealSide {
     c_bits: u64,
     /// The image the values are of, packed (compared byte for byte).
     mask: Vec<u8>,
-    values: SideValues,
+    /// Each row's values, of the kind [`clamped_row`] chose for it (for a
+    /// large `c` the kind depends on the row).
+    rows: Vec<KeptRow>,
 }
 
-#[derive(Debug)]
-enum SideValues {
+#[derive(Debug, Default)]
+enum KeptRow {
+    #[default]
+    Empty,
     Window8(Vec<u8>),
     Window16(Vec<i16>),
     Exact(Vec<u64>),
@@ -266,50 +270,18 @@ impl IdealSide {
     pub fn new<P: Parallel + ?Sized>(par: &P, a: ImageView<'_, u8>, c: f64) -> Result<Self, OpError> {
         let (w, h) = (a.width(), a.height());
         let cols = vertical_pass(par, a, true)?;
-        let needed = (c.floor() as usize).saturating_add(1);
-        let mut values = if needed > EUCLIDEAN_BUDGET {
-            SideValues::Exact(vec![0; w * h])
-        } else if needed <= CLAMPED_BUDGET {
-            SideValues::Window8(vec![0; w * h])
-        } else {
-            SideValues::Window16(vec![0; w * h])
-        };
-        let chunk = w * ROWS_PER_CHUNK;
-        fn fill<T: Copy + Send, P: Parallel + ?Sized>(
-            par: &P,
-            out: &mut [T],
-            chunk: usize,
-            w: usize,
-            row: impl Fn(usize, &mut RowScratch, &mut [T]) + Sync,
-        ) -> Result<(), OpError> {
-            mmpipe_plugin_api::parallel::for_each_chunk(par, out, chunk, |i, rows| {
-                let mut sc = RowScratch::new(w);
-                for (k, out_row) in rows.chunks_mut(w).enumerate() {
-                    row(i * ROWS_PER_CHUNK + k, &mut sc, out_row);
-                }
-            })
-        }
-        let wrong = || unreachable!("the row kind follows from c alone");
-        match &mut values {
-            SideValues::Window8(v) => fill(par, v, chunk, w, |y, sc, out| {
-                match clamped_row(&cols, y, c, sc) {
-                    RowValues::Window8(r) => out.copy_from_slice(r),
-                    _ => wrong(),
-                }
-            })?,
-            SideValues::Window16(v) => fill(par, v, chunk, w, |y, sc, out| {
-                match clamped_row(&cols, y, c, sc) {
-                    RowValues::Window16(r) => out.copy_from_slice(r),
-                    _ => wrong(),
-                }
-            })?,
-            SideValues::Exact(v) => fill(par, v, chunk, w, |y, sc, out| {
-                match clamped_row(&cols, y, c, sc) {
-                    RowValues::Exact(r) => out.copy_from_slice(r),
-                    _ => wrong(),
-                }
-            })?,
-        }
+        let mut rows: Vec<KeptRow> = Vec::with_capacity(h);
+        rows.resize_with(h, KeptRow::default);
+        mmpipe_plugin_api::parallel::for_each_chunk(par, &mut rows, ROWS_PER_CHUNK, |i, chunk| {
+            let mut sc = RowScratch::new(w);
+            for (k, kept) in chunk.iter_mut().enumerate() {
+                *kept = match clamped_row(&cols, i * ROWS_PER_CHUNK + k, c, &mut sc) {
+                    RowValues::Window8(r) => KeptRow::Window8(r.to_vec()),
+                    RowValues::Window16(r) => KeptRow::Window16(r.to_vec()),
+                    RowValues::Exact(r) => KeptRow::Exact(r.to_vec()),
+                };
+            }
+        })?;
         let mut mask = Vec::with_capacity(w * h);
         for y in 0..h {
             mask.extend_from_slice(a.row(y));
@@ -319,7 +291,7 @@ impl IdealSide {
             height: h,
             c_bits: c.to_bits(),
             mask,
-            values,
+            rows,
         })
     }
 
@@ -334,19 +306,24 @@ impl IdealSide {
     /// Bytes held (for a cache's accounting).
     pub fn bytes(&self) -> usize {
         self.mask.len()
-            + match &self.values {
-                SideValues::Window8(v) => v.len(),
-                SideValues::Window16(v) => v.len() * 2,
-                SideValues::Exact(v) => v.len() * 8,
-            }
+            + self
+                .rows
+                .iter()
+                .map(|r| match r {
+                    KeptRow::Empty => 0,
+                    KeptRow::Window8(v) => v.len(),
+                    KeptRow::Window16(v) => v.len() * 2,
+                    KeptRow::Exact(v) => v.len() * 8,
+                })
+                .sum::<usize>()
     }
 
     fn row(&self, y: usize) -> RowValues<'_> {
-        let r = y * self.width..(y + 1) * self.width;
-        match &self.values {
-            SideValues::Window8(v) => RowValues::Window8(&v[r]),
-            SideValues::Window16(v) => RowValues::Window16(&v[r]),
-            SideValues::Exact(v) => RowValues::Exact(&v[r]),
+        match &self.rows[y] {
+            KeptRow::Window8(v) => RowValues::Window8(v),
+            KeptRow::Window16(v) => RowValues::Window16(v),
+            KeptRow::Exact(v) => RowValues::Exact(v),
+            KeptRow::Empty => unreachable!("every row is filled by `new`"),
         }
     }
 }
