@@ -129,6 +129,35 @@ def make_images(data: Path) -> dict[str, Path]:
 # Timing
 
 
+def copy_with_threads(img: np.ndarray, threads: int, fresh: bool) -> Callable[[], object]:
+    """A memory copy of `img` by `threads` threads, each copying a band of
+    rows (numpy releases the GIL while it copies). `fresh`: into a new
+    array each time, so the first touch of its pages is paid, as by a numpy
+    user; else into one array allocated once, the bandwidth alone: what a
+    kernel that reads the image once and writes one of the same size into a
+    buffer that is already mapped (the host's pool gives such buffers)
+    cannot beat."""
+    kept = np.empty_like(img)
+    bands = np.array_split(np.arange(img.shape[0]), max(1, threads))
+
+    def target() -> np.ndarray:
+        return np.empty_like(img) if fresh else kept
+
+    if threads <= 1:
+        return (lambda: img.copy()) if fresh else (lambda: np.copyto(kept, img))
+
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(threads)
+
+    def run() -> np.ndarray:
+        out = target()
+        list(pool.map(lambda b: np.copyto(out[b[0] : b[-1] + 1], img[b[0] : b[-1] + 1]), bands))
+        return out
+
+    return run
+
+
 def time_call(fn: Callable[[], object], repeat: int) -> tuple[float, int]:
     """Median wall time (ms) of `repeat` runs after one warm-up run; fewer
     runs when one takes long. Returns (median, runs)."""
@@ -560,9 +589,16 @@ def main() -> int:
     single: dict[tuple[str, str], Optional[float]] = {}
     missing_ops: set[str] = set()
     rounds = max(1, args.rounds)
+    # The memory copy of each image the selected rows read, per thread
+    # count, timed in every round beside them.
+    copied = sorted({o.image for o in selected if o.mmpipe})
     for threads in thread_counts:
         set_threads(env, threads)
         for r in range(rounds):
+            for key in copied:
+                for fresh, name in ((False, "copy"), (True, "fresh")):
+                    ms, _ = time_call(copy_with_threads(arrays[key], threads, fresh), args.repeat)
+                    samples.setdefault((f"copy_{key}", threads), {}).setdefault(name, []).append(ms)
             for o in selected:
                 if not o.mmpipe:
                     continue
@@ -688,10 +724,48 @@ def write_report(args, root, selected, samples, thread_counts, env, missing_ops,
             + ", ".join(sorted(missing_ops))
             + "."
         )
+    copies = {
+        (key[0][len("copy_") :], key[1]): median_of(row["copy"])
+        for key, row in samples.items()
+        if key[0].startswith("copy_")
+    }
+    fresh_copies = {
+        (key[0][len("copy_") :], key[1]): median_of(row["fresh"])
+        for key, row in samples.items()
+        if key[0].startswith("copy_")
+    }
+    image_names = {
+        "u8": "the 8-bit image",
+        "f32": "the f32 image",
+        "mask": "the binary mask (8-bit)",
+        "mask_inv": "the inverted mask (8-bit)",
+    }
     lines += [
         "",
-        "| operation | threads | mmpipe | " + " | ".join(PEERS) + " | target | vs target | met? |",
-        "|---|---:|---:|" + "---:|" * len(PEERS) + "---|---:|---|",
+        "## The memory limit: a copy of the same image",
+        "",
+        f"A numpy copy of each {SIZE} × {SIZE} input, by 1 thread or by all threads each copying a band "
+        "of rows, timed in every round beside the kernels (median over the rounds). **copy**: into an "
+        "array allocated once, whose pages are already mapped: the memory bandwidth alone, what a kernel "
+        "that reads the image once and writes one image of the same size cannot beat (mmpipe writes its "
+        "outputs into buffers of the host's pool, which are mapped too). **new array**: `img.copy()`, "
+        "which also pays the first touch of a fresh allocation's pages, as a numpy user does. The "
+        "`× copy` column of the table below is mmpipe's time over the **copy** of its input at the same "
+        "thread count (for an 8-bit input with an f32 output, the output is four times the bytes the "
+        "copy writes).",
+        "",
+        "| image | threads | copy ms | new array ms |",
+        "|---|---:|---:|---:|",
+    ]
+    for (key, threads), ms in sorted(copies.items()):
+        lines.append(
+            f"| {image_names.get(key, key)} | {'1' if threads == 1 else f'{threads} (all)'} | {fmt_ms(ms)} "
+            f"| {fmt_ms(fresh_copies.get((key, threads)))} |"
+        )
+    lines += [
+        "",
+        "| operation | threads | mmpipe | × copy | " + " | ".join(PEERS) + " | target | vs target | met? |",
+        "|---|---:|---:|---:|" + "---:|" * len(PEERS) + "---|---:|---|",
     ]
     for o in selected:
         for threads in thread_counts:
@@ -700,7 +774,7 @@ def write_report(args, root, selected, samples, thread_counts, env, missing_ops,
                 base = samples.get((o.target.base, threads), {}).get("mmpipe", [])
                 num = samples.get((o.id.replace("_over_3", ""), threads), {}).get("mmpipe", [])
                 ratio = round_ratio(num, base)
-                cells += [f"{ratio:.2f}" if ratio else "not available"] + [""] * len(PEERS)
+                cells += [f"{ratio:.2f}" if ratio else "not available", ""] + [""] * len(PEERS)
                 cells += [o.target.describe(), f"{ratio:.2f}" if ratio else "—", met(ratio, o.target.limit)]
                 lines.append("| " + " | ".join(cells) + " |")
                 continue
@@ -711,6 +785,8 @@ def write_report(args, root, selected, samples, thread_counts, env, missing_ops,
             per_round = samples[(o.id, threads)]
             again = round_peer(o, per_round)
             cells.append(fmt_ms(mine) if mine is not None else ("not available" if o.id in missing_ops else "failed"))
+            copy = copies.get((o.image, threads))
+            cells.append(f"{mine / copy:.2f}×" if mine and copy else "—")
             for peer in PEERS:
                 v = row.get(peer)
                 has_op = peer in o.peers or (peer == "imageproc" and o.imageproc)
