@@ -137,21 +137,19 @@ def copy_with_threads(img: np.ndarray, threads: int, fresh: bool) -> Callable[[]
     kernel that reads the image once and writes one of the same size into a
     buffer that is already mapped (the host's pool gives such buffers)
     cannot beat."""
-    kept = np.empty_like(img)
-    bands = np.array_split(np.arange(img.shape[0]), max(1, threads))
-
-    def target() -> np.ndarray:
-        return np.empty_like(img) if fresh else kept
-
+    if threads <= 1 and fresh:
+        return lambda: img.copy()
+    kept = None if fresh else np.empty_like(img)
     if threads <= 1:
-        return (lambda: img.copy()) if fresh else (lambda: np.copyto(kept, img))
+        return lambda: np.copyto(kept, img)
 
     from concurrent.futures import ThreadPoolExecutor
 
     pool = ThreadPoolExecutor(threads)
+    bands = np.array_split(np.arange(img.shape[0]), threads)
 
     def run() -> np.ndarray:
-        out = target()
+        out = np.empty_like(img) if fresh else kept
         list(pool.map(lambda b: np.copyto(out[b[0] : b[-1] + 1], img[b[0] : b[-1] + 1]), bands))
         return out
 

@@ -22,10 +22,12 @@ normalisation) are refused with the reason: rechunk to a single block
 
 from __future__ import annotations
 
+import json
 from typing import Any, Dict, Iterable, List, Sequence, Tuple
 
 import numpy as np
 
+from . import _native
 from . import ops as _ops
 
 #: Why each global operator cannot run per chunk.
@@ -45,26 +47,11 @@ GLOBAL = {
 
 
 def _se_radius(se: Any) -> Tuple[int, int]:
-    """(rows, columns) reached by a structuring element from its centre."""
-    if isinstance(se, str):
-        kind, _, arg = se.partition(":")
-        if kind == "square":
-            r = int(arg) // 2
-            return r, r
-        if kind == "rect":
-            w, _, h = arg.partition("x")
-            return int(h) // 2, int(w) // 2
-        if kind == "cross":
-            r = int(arg) // 2
-            return r, r
-        if kind == "disk":
-            r = int(arg)
-            return r, r
-        raise ValueError(f"{se!r} is not a structuring element")
-    rows = np.asarray(se)
-    if rows.ndim != 2:
-        raise ValueError("a structuring element matrix is 2-D")
-    return rows.shape[0] // 2, rows.shape[1] // 2
+    """(rows, columns) reached by a structuring element from its centre,
+    read by the plugin API's own parser."""
+    text = se if isinstance(se, str) else np.asarray(se).tolist()
+    height, width = _native.se_extent(json.dumps(text))
+    return height // 2, width // 2
 
 
 def _default(op: str, name: str) -> Any:

@@ -23,9 +23,9 @@ from ._pipeline import _convert_problems
 from ._schema import Schema, py_name, toml_value
 
 _schemas: Dict[str, Schema] = {}
-#: The host's operators for values given in memory: what an argument of a
-#: function here already is, so not functions themselves.
-_HOST_SOURCES = {"given", "given_scalar", "given_path", "given_table"}
+#: The host's own operators (its sources for values given in memory): what
+#: an argument of a function here already is, so not functions themselves.
+_HOST_SOURCES: set = set()
 _generated: list = []
 
 
@@ -89,6 +89,8 @@ def _generate() -> None:
         globals().pop(name, None)
     _generated.clear()
     _schemas.clear()
+    _HOST_SOURCES.clear()
+    _HOST_SOURCES.update(op for name, _, _, ops in _native.plugins() if name == "host" for op in ops)
     for text in _native.schemas():
         schema = Schema.parse(text)
         if schema.name in _HOST_SOURCES:

@@ -10,13 +10,14 @@
 //! runs. Values that are not images (tables, paths, sweep reports,
 //! problems) cross as JSON or plain tuples, and the Python side shapes them.
 //!
-//! Copies: an input array is copied once into a host image (the host's rows
-//! are 64-byte aligned and padded; an array's memory is not), and an output
-//! image once into a new numpy array.
+//! Copies: an input array whose rows are contiguous is read in place
+//! ([`HostImage::borrowed`]); others are copied once into a host image. An
+//! image result is shown to Python as a numpy array over the host's own
+//! buffer ([`HostBuffer`]), copied only when something else still holds it.
 
 use mmpipe_host::builder::PipelineBuilder;
 use mmpipe_host::diagnostic::{render, Problem, Sources};
-use mmpipe_host::{Data, Given, Graph, HostImage, LoadOptions, Registry, RunError, Runtime};
+use mmpipe_host::{Data, Given, Graph, HostImage, LoadOptions, Registry, RunError, Runtime, SearchPath};
 use mmpipe_plugin_api::abi::EntryFn;
 use mmpipe_plugin_api::{PixelFormat, PortKind};
 use numpy::ndarray::{Array2, ArrayView2, ShapeBuilder};
@@ -82,11 +83,7 @@ fn build_registry(extra: &[PathBuf]) -> Registry {
         registry.add_linked(name, entry);
     }
     registry.add_given_operator();
-    let mut dirs = extra.to_vec();
-    if let Some(env) = std::env::var_os("MMPIPE_PLUGIN_PATH") {
-        dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
-    }
-    registry.load_dirs(&dirs);
+    registry.load_dirs(&SearchPath::user(extra).dirs);
     registry
 }
 
@@ -146,16 +143,14 @@ fn plugins() -> Vec<(String, String, String, Vec<String>)> {
         .collect()
 }
 
-/// Every operator's schema as JSON (the ABI's own schema text), the host's
-/// `given` operator left out.
+/// Every operator's schema as JSON (the ABI's own schema text).
 #[pyfunction]
 fn schemas() -> Vec<String> {
     let registry = registry();
     registry
         .ops
-        .iter()
-        .filter(|(name, _)| name.as_str() != mmpipe_host::given::GIVEN_OP)
-        .filter_map(|(_, handles)| handles.first())
+        .values()
+        .filter_map(|handles| handles.first())
         .map(|h| h.schema.to_json())
         .collect()
 }
@@ -310,19 +305,22 @@ struct HostBuffer {
 /// with its row stride, when the result is the only reference to it (the
 /// usual case); a copy when something else still holds it.
 fn image_to_numpy(py: Python<'_>, img: Arc<HostImage>) -> PyResult<Py<PyAny>> {
-    fn copied<T: numpy::Element + Copy + Default>(py: Python<'_>, img: &HostImage) -> PyResult<Py<PyAny>> {
-        let (w, h) = (img.width(), img.height());
-        let size = std::mem::size_of::<T>();
-        let mut out = Array2::<T>::default((h, w));
-        for (y, mut row) in out.rows_mut().into_iter().enumerate() {
-            let src = img.row_bytes(y);
-            let dst = row.as_slice_mut().expect("a new array is contiguous");
-            // SAFETY: `dst` has `w` elements of `size` bytes, `src` the same
-            // number of bytes of the image's pixel type, which is `T`.
-            let bytes = unsafe { std::slice::from_raw_parts_mut(dst.as_mut_ptr() as *mut u8, w * size) };
-            bytes.copy_from_slice(src);
+    fn copied<T: numpy::Element>(
+        py: Python<'_>,
+        (w, h): (usize, usize),
+        pixels: Vec<T>,
+    ) -> PyResult<Py<PyAny>> {
+        let array = Array2::from_shape_vec((h, w), pixels).expect("an image holds width x height pixels");
+        Ok(PyArray2::from_owned_array(py, array).into_any().unbind())
+    }
+    // The host's own copy into packed pixels.
+    fn copy_of(py: Python<'_>, img: &HostImage) -> PyResult<Py<PyAny>> {
+        let size = (img.width(), img.height());
+        match img.to_owned_image() {
+            mmpipe_plugin_api::OwnedImage::Gray8(i) => copied(py, size, i.into_vec()),
+            mmpipe_plugin_api::OwnedImage::Gray16(i) => copied(py, size, i.into_vec()),
+            mmpipe_plugin_api::OwnedImage::GrayF32(i) => copied(py, size, i.into_vec()),
         }
-        Ok(PyArray2::from_owned_array(py, out).into_any().unbind())
     }
     fn shown<T: numpy::Element>(py: Python<'_>, mut img: HostImage) -> PyResult<Py<PyAny>> {
         let (w, h) = (img.width(), img.height());
@@ -347,11 +345,7 @@ fn image_to_numpy(py: Python<'_>, img: Arc<HostImage>) -> PyResult<Py<PyAny>> {
     }
     // Empty, or an input passed through (still the caller's memory).
     if img.width() == 0 || img.height() == 0 || img.is_borrowed() {
-        return match img.format() {
-            PixelFormat::Gray8 => copied::<u8>(py, &img),
-            PixelFormat::Gray16 => copied::<u16>(py, &img),
-            PixelFormat::GrayF32 => copied::<f32>(py, &img),
-        };
+        return copy_of(py, &img);
     }
     match Arc::try_unwrap(img) {
         Ok(owned) => match owned.format() {
@@ -359,11 +353,7 @@ fn image_to_numpy(py: Python<'_>, img: Arc<HostImage>) -> PyResult<Py<PyAny>> {
             PixelFormat::Gray16 => shown::<u16>(py, owned),
             PixelFormat::GrayF32 => shown::<f32>(py, owned),
         },
-        Err(shared) => match shared.format() {
-            PixelFormat::Gray8 => copied::<u8>(py, &shared),
-            PixelFormat::Gray16 => copied::<u16>(py, &shared),
-            PixelFormat::GrayF32 => copied::<f32>(py, &shared),
-        },
+        Err(shared) => copy_of(py, &shared),
     }
 }
 
@@ -512,7 +502,7 @@ fn call(
                 Data::Value(Arc::new(v))
             }
         };
-        values.push((port.clone(), given_op_for(&spec.kind), data));
+        values.push((port.clone(), mmpipe_host::given::given_op_for(&spec.kind), data));
     }
     for spec in schema.inputs.iter().filter(|p| !p.optional) {
         if !values.iter().any(|(port, _, _)| port == &spec.name) {
@@ -554,7 +544,7 @@ fn call(
     let mut given = Given::new();
     for (port, _, data) in values {
         given
-            .set(&graph, &format!("input_{port}"), data)
+            .set_input(&graph, &port, data)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     }
     let rt = runtime(threads)?;
@@ -590,17 +580,6 @@ fn last_operator_seconds() -> Option<f64> {
     LAST_OPERATOR_SECONDS.with(|last| last.get())
 }
 
-/// The host operator that gives a value for a port of `kind`.
-fn given_op_for(kind: &PortKind) -> &'static str {
-    use mmpipe_host::given::{GIVEN_OP, GIVEN_PATH_OP, GIVEN_SCALAR_OP, GIVEN_TABLE_OP};
-    match kind {
-        PortKind::Image(_) => GIVEN_OP,
-        PortKind::Scalar => GIVEN_SCALAR_OP,
-        PortKind::Path => GIVEN_PATH_OP,
-        PortKind::Table => GIVEN_TABLE_OP,
-    }
-}
-
 fn type_name(value: &Bound<'_, PyAny>) -> String {
     value.get_type().name().map(|n| n.to_string()).unwrap_or_default()
 }
@@ -616,7 +595,7 @@ fn call_graph(
     let mut p = PipelineBuilder::new(format!("mmpipe.ops.{op}"));
     p.node(op, op);
     for (port, given_op, data) in values {
-        let id = format!("input_{port}");
+        let id = mmpipe_host::given::input_node(port);
         p.node(&id, given_op).connect(op, port, &id);
         if let Data::Image(img) = data {
             p.param(&id, "format", mmpipe_host::given::GivenFormat::name(img.format()));
@@ -695,7 +674,7 @@ impl Pipeline {
         let mut given = Given::new();
         for (name, img) in images {
             given
-                .set(&graph, &format!("input_{name}"), Data::Image(Arc::new(img)))
+                .set_input(&graph, &name, Data::Image(Arc::new(img)))
                 .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         }
         let rt = runtime(threads)?;
@@ -733,7 +712,7 @@ impl Pipeline {
                 self.name
             )));
         }
-        let declared = self.declared_inputs();
+        let declared = mmpipe_host::document::declared_inputs(&self.text);
         if declared.is_empty() {
             return Err(PyValueError::new_err(format!(
                 "{}: calibration needs named inputs ([pipeline] inputs = {{ image = ..., ideal = ... }})",
@@ -781,19 +760,6 @@ impl Pipeline {
 }
 
 impl Pipeline {
-    /// The names of the inputs the pipeline declares (`[pipeline] inputs`).
-    fn declared_inputs(&self) -> Vec<String> {
-        toml::from_str::<toml::Table>(&self.text)
-            .ok()
-            .and_then(|t| {
-                t.get("pipeline")?
-                    .get("inputs")?
-                    .as_table()
-                    .map(|i| i.keys().cloned().collect())
-            })
-            .unwrap_or_default()
-    }
-
     fn images(&self, inputs: &[(String, Bound<'_, PyAny>)]) -> PyResult<Vec<(String, HostImage)>> {
         inputs
             .iter()
@@ -829,21 +795,11 @@ impl Pipeline {
 
 fn edge_json(e: &mmpipe_host::outcome::RangeEdge) -> serde_json::Value {
     serde_json::json!({
-        "side": match e.side {
-            mmpipe_host::sweep::EdgeSide::Lowest => "lowest",
-            mmpipe_host::sweep::EdgeSide::Highest => "highest",
-        },
+        "side": e.side.name(),
         "value": e.value,
         "widen_to": e.beyond(),
         "message": e.message(),
     })
-}
-
-fn goal_name(goal: mmpipe_host::graph::Goal) -> &'static str {
-    match goal {
-        mmpipe_host::graph::Goal::Minimize => "minimize",
-        mmpipe_host::graph::Goal::Maximize => "maximize",
-    }
 }
 
 fn calibration_json(c: &mmpipe_host::modes::calibrate::Calibration) -> String {
@@ -864,7 +820,7 @@ fn calibration_json(c: &mmpipe_host::modes::calibrate::Calibration) -> String {
     serde_json::json!({
         "column": c.column,
         "metric": c.metric,
-        "goal": goal_name(c.goal),
+        "goal": c.goal.name(),
         "node": c.node,
         "param": c.param,
         "values": c.values.iter().map(value_to_json).collect::<Vec<_>>(),
@@ -903,13 +859,26 @@ fn sweep_json(report: &mmpipe_host::SweepReport) -> String {
     serde_json::json!({
         "column": report.column,
         "metric": report.metric,
-        "goal": goal_name(report.goal),
+        "goal": report.goal.name(),
         "trials": trials,
         "best": report.best,
         "best_value": report.best_value().map(value_to_json),
         "edge": edge,
     })
     .to_string()
+}
+
+/// `(height, width)` of a structuring element as the pipeline language
+/// writes it (given as JSON: a string such as `"disk:3"`, or a 0/1 matrix),
+/// read by the plugin API's own parser, so the reach `mmpipe.dask` takes is
+/// the operators' own.
+#[pyfunction]
+fn se_extent(json: &str) -> PyResult<(usize, usize)> {
+    let refused = |e: String| PyValueError::new_err(format!("{json} is not a structuring element: {e}"));
+    let value: serde_json::Value = serde_json::from_str(json).map_err(|e| refused(e.to_string()))?;
+    let value = mmpipe_host::schema_json::json_to_value(&value).map_err(refused)?;
+    let se = mmpipe_plugin_api::StructuringElement::parse(&value).map_err(|e| refused(e.to_string()))?;
+    Ok((se.height(), se.width()))
 }
 
 /// Reads a pipeline file.
@@ -943,6 +912,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_pipeline, m)?)?;
     m.add_function(wrap_pyfunction!(last_operator_seconds, m)?)?;
     m.add_function(wrap_pyfunction!(input_copies, m)?)?;
+    m.add_function(wrap_pyfunction!(se_extent, m)?)?;
     m.add_class::<Pipeline>()?;
     m.add_class::<HostBuffer>()?;
     Ok(())

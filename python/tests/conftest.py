@@ -6,6 +6,7 @@ test suite, which the README's test command (`python3 dev/test.py`) runs
 first. MMPIPE_BIN and MMPIPE_TEST_PLUGINS point elsewhere.
 """
 
+import json
 import os
 import subprocess
 from pathlib import Path
@@ -72,3 +73,33 @@ def blobs(shape=(61, 53), seed=3):
         cy, cx, r = rng.integers(0, shape[0]), rng.integers(0, shape[1]), rng.integers(3, 12)
         img[(yy - cy) ** 2 + (xx - cx) ** 2 <= r * r] = 255
     return img
+
+
+def same_bits(a, b):
+    """The same dtype, shape and bytes (NaN payloads included)."""
+    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+
+
+def cli_value(value):
+    """A Python parameter value as `mmpipe apply --param` reads it (TOML)."""
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {cli_value(v)}" for k, v in value.items()) + " }"
+    if isinstance(value, str):
+        return value
+    return json.dumps(value)
+
+
+def cli_apply(cli, folder, op, inputs, params, out_port="image", json_out=False):
+    """`mmpipe apply OP` on `inputs` (port -> array, saved as .npy files in
+    `folder`) with `params`: the image output `out_port` as an array, or with
+    `json_out` the non-image outputs as parsed JSON."""
+    args = ["apply", op]
+    for port, array in inputs.items():
+        np.save(folder / f"in-{port}.npy", array)
+        args += ["--in", f"{port}={folder / f'in-{port}.npy'}"]
+    for name, value in params.items():
+        args += ["--param", f"{name}={cli_value(value)}"]
+    if json_out:
+        return json.loads(cli(*args, "--json").stdout)
+    cli(*args, "--out", f"{out_port}={folder / 'out.npy'}")
+    return np.load(folder / "out.npy")

@@ -8,7 +8,7 @@ da = pytest.importorskip("dask.array")
 
 import mmpipe  # noqa: E402
 import mmpipe.dask as mdask  # noqa: E402
-from conftest import blobs, noise  # noqa: E402
+from conftest import blobs, noise, same_bits  # noqa: E402
 
 CASES = [
     ("erode", np.uint8, {"se": "disk:7"}),
@@ -29,10 +29,6 @@ CASES = [
 
 # Odd sizes, chunks of one row, chunks smaller than the halo.
 CHUNKINGS = [(37, 23), (5, 3), (1, 157), (203, 1), (64, 64), (100, 9)]
-
-
-def same_bits(a, b):
-    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint8), b.view(np.uint8))
 
 
 @pytest.mark.parametrize("op,dtype,params", CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mmpipe
-from conftest import blobs, noise
+from conftest import blobs, cli_apply, noise, same_bits
 
 # (operator, inputs by port, parameters): each is run through Python and
 # through `mmpipe apply` on the same .npy files.
@@ -40,14 +40,6 @@ def make(kind, shape=(37, 45)):
         return blobs(shape)
     dtype = {"u8": np.uint8, "u16": np.uint16, "f32": np.float32}[kind]
     return noise(shape, dtype)
-
-
-def cli_value(value):
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{k} = {cli_value(v)}" for k, v in value.items()) + " }"
-    if isinstance(value, str):
-        return value
-    return json.dumps(value)
 
 
 def test_every_operator_is_a_function_with_its_schema():
@@ -86,15 +78,7 @@ def test_plugins_are_linked_in_and_found_without_environment():
 @pytest.mark.parametrize("op,inputs,params", IMAGE_CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(IMAGE_CASES)])
 def test_every_image_operator_equals_the_command_line(op, inputs, params, cli, tmp_path):
     arrays = {port: make(kind) for port, kind in inputs.items()}
-    args = ["apply", op]
-    for port, array in arrays.items():
-        np.save(tmp_path / f"{port}.npy", array)
-        args += ["--in", f"{port}={tmp_path / f'{port}.npy'}"]
-    for name, value in params.items():
-        args += ["--param", f"{name}={cli_value(value)}"]
-    args += ["--out", f"image={tmp_path / 'out.npy'}"]
-    cli(*args)
-    expected = np.load(tmp_path / "out.npy")
+    expected = cli_apply(cli, tmp_path, op, arrays, params)
     got = getattr(mmpipe.ops, op)(**arrays, **params)
     if isinstance(got, tuple):
         got = got.image
@@ -148,19 +132,8 @@ def test_sources_writers_and_the_remaining_operators_equal_the_command_line(cli,
     covered = {c[0] for c in IMAGE_CASES} | {"delta_p", "landmap", "weighted_planner"}
 
     def apply_out(op, ins, params, json_out=False, port="image"):
-        args = ["apply", op]
-        for in_port, array in ins.items():
-            np.save(tmp_path / f"in-{in_port}.npy", array)
-            args += ["--in", f"{in_port}={tmp_path / f'in-{in_port}.npy'}"]
-        for name, value in params.items():
-            args += ["--param", f"{name}={cli_value(value)}"]
-        if json_out:
-            return json.loads(cli(*args, "--json").stdout)
-        cli(*args, "--out", f"{port}={tmp_path / 'out.npy'}")
-        return np.load(tmp_path / "out.npy")
+        return cli_apply(cli, tmp_path, op, ins, params, out_port=port, json_out=json_out)
 
-    def same(a, b):
-        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint8), b.view(np.uint8))
 
     # Sources.
     for op, params, port in [
@@ -171,10 +144,10 @@ def test_sources_writers_and_the_remaining_operators_equal_the_command_line(cli,
     ]:
         got = getattr(mmpipe.ops, op)(**params)
         got = got[0] if isinstance(got, tuple) else got
-        assert same(got, apply_out(op, {}, params, port=port)), op
+        assert same_bits(got, apply_out(op, {}, params, port=port)), op
         covered.add(op)
     np.save(tmp_path / "photo.npy", noise((20, 30), np.uint16))
-    assert same(mmpipe.ops.load(path=str(tmp_path / "photo.npy")), apply_out("load", {}, {"path": str(tmp_path / "photo.npy")}))
+    assert same_bits(mmpipe.ops.load(path=str(tmp_path / "photo.npy")), apply_out("load", {}, {"path": str(tmp_path / "photo.npy")}))
     covered.add("load")
     scen = {"path": str(tmp_path / "tiny.map.scen"), "index": 1}
     got = mmpipe.ops.scenario(**scen)
@@ -188,12 +161,12 @@ def test_sources_writers_and_the_remaining_operators_equal_the_command_line(cli,
     land = mmpipe.ops.landmap(grid, se="square:3", step=8)
     quad = {"src": [0, 0, 29, 0, 29, 19, 0, 19], "dst": [2, 1, 27, 3, 25, 18, 1, 16]}
     photo = noise((20, 30), np.uint8)
-    assert same(mmpipe.ops.warp_perspective(photo, **quad), apply_out("warp_perspective", {"image": photo}, quad))
+    assert same_bits(mmpipe.ops.warp_perspective(photo, **quad), apply_out("warp_perspective", {"image": photo}, quad))
     view = {"scale": 0.5, "width": 120, "height": 90}
-    assert same(mmpipe.ops.render_3d(land, **view), apply_out("render_3d", {"landmap": land}, view))
+    assert same_bits(mmpipe.ops.render_3d(land, **view), apply_out("render_3d", {"landmap": land}, view))
     gradient, laplacian = noise((30, 40), np.float32, seed=1), noise((30, 40), np.float32, seed=2) - 127
     symbols = mmpipe.ops.symbol_map(gradient, laplacian, threshold={"fraction_of_max": 0.3})
-    assert same(symbols.image, apply_out("symbol_map", {"gradient": gradient, "laplacian": laplacian},
+    assert same_bits(symbols.image, apply_out("symbol_map", {"gradient": gradient, "laplacian": laplacian},
                                          {"threshold": {"fraction_of_max": 0.3}}))
     assert symbols.mgt == apply_out("symbol_map", {"gradient": gradient, "laplacian": laplacian},
                                     {"threshold": {"fraction_of_max": 0.3}}, json_out=True)["mgt"]
@@ -258,7 +231,7 @@ path = "route.json"
 """)
     cli("run", pipeline)
     binary = mmpipe.ops.binarize_symbols(symbols.image, symbols.mgt)
-    assert same(binary, np.load(tmp_path / "cli" / "binary.npy"))
+    assert same_bits(binary, np.load(tmp_path / "cli" / "binary.npy"))
     plan = mmpipe.ops.weighted_planner(land, start=[0, 0], goal=[9, 5])
     overlay = mmpipe.ops.render_path(land, plan.path)
     mine = tmp_path / "mine"

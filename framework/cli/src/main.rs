@@ -159,16 +159,7 @@ pub struct PipelineArgs {
 /// The names in `[pipeline] inputs` of a pipeline file (empty when unreadable:
 /// validation reports that).
 pub(crate) fn declared_inputs(file: &std::path::Path) -> Vec<String> {
-    let text = std::fs::read_to_string(file).unwrap_or_default();
-    toml::from_str::<toml::Table>(&text)
-        .ok()
-        .and_then(|t| {
-            t.get("pipeline")?
-                .get("inputs")?
-                .as_table()
-                .map(|i| i.keys().cloned().collect())
-        })
-        .unwrap_or_default()
+    mmpipe_host::document::declared_inputs(&std::fs::read_to_string(file).unwrap_or_default())
 }
 
 /// Whether an `--input` value is `NAME=FILE` for a declared input.

@@ -21,7 +21,7 @@ use mmpipe_host::builder::{PipelineBuilder, PipelineSource, SweepSpec};
 use mmpipe_host::graph::Goal;
 use mmpipe_host::modes::batch::{self, BatchOptions, Item, ItemOutcome};
 use mmpipe_host::modes::Progress;
-use mmpipe_host::{Data, Given, LoadOptions, Registry, Runtime, SearchPath};
+use mmpipe_host::{Data, Given, LoadOptions, Registry, RunOutput, Runtime, SearchPath};
 use mmpipe_plugin_api::PixelFormat;
 use std::path::Path;
 
@@ -44,14 +44,35 @@ pub struct Summary {
     pub given_mean: f64,
 }
 
+/// Adds a node `scene` drawing a `width` x `height` scene from `seed`.
+fn add_scene(p: &mut PipelineBuilder, width: i64, height: i64, seed: i64) {
+    p.node("scene", "scene")
+        .param("scene", "width", width)
+        .param("scene", "height", height)
+        .param("scene", "seed", seed);
+}
+
+/// The mean grey level of node `node`'s gray8 image result, if it has one.
+fn mean_of(out: &RunOutput, node: &str) -> Option<f64> {
+    out.results
+        .iter()
+        .find_map(|(id, _, value)| match (value, id == node) {
+            (Data::Image(img), true) => match img.to_owned_image() {
+                mmpipe_plugin_api::OwnedImage::Gray8(pixels) => {
+                    let sum: f64 = pixels.pixels().iter().map(|&v| f64::from(v)).sum();
+                    Some(sum / pixels.pixels().len() as f64)
+                }
+                _ => None,
+            },
+            _ => None,
+        })
+}
+
 /// A scene, smoothed with `sigma`, binarized by Otsu's method and scored
 /// against the scene's exact object mask with Baddeley's delta_p.
 fn segmentation(sigma: f64) -> PipelineBuilder {
     let mut p = PipelineBuilder::new("segment a generated scene");
-    p.node("scene", "scene")
-        .param("scene", "width", 96)
-        .param("scene", "height", 64)
-        .param("scene", "seed", 3);
+    add_scene(&mut p, 96, 64, 3);
     p.node("smooth", "gaussian")
         .connect("smooth", "image", "scene.image")
         .param("smooth", "sigma", sigma);
@@ -77,11 +98,7 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     // 2. One run: its results (the outputs no node reads) come back as
     //    data, and nothing is written.
     let mut smooth = PipelineBuilder::new("smooth a generated scene");
-    smooth
-        .node("scene", "scene")
-        .param("scene", "width", 96)
-        .param("scene", "height", 64)
-        .param("scene", "seed", 3);
+    add_scene(&mut smooth, 96, 64, 3);
     smooth
         .node("smooth", "gaussian")
         .connect("smooth", "image", "scene.image")
@@ -89,21 +106,8 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     let checked = smooth.check(&registry, &LoadOptions::default());
     let graph = checked.graph.ok_or("the pipeline is valid")?;
     let out = rt.run(&graph).map_err(|e| format!("{e:?}"))?;
-    let mut smoothed_mean = f64::NAN;
-    for (node, port, value) in &out.results {
-        if let (Data::Image(img), "smooth") = (value, node.as_str()) {
-            let mmpipe_plugin_api::OwnedImage::Gray8(pixels) = img.to_owned_image() else {
-                return Err(format!("{node}.{port} is not gray8").into());
-            };
-            let sum: f64 = pixels.pixels().iter().map(|&v| f64::from(v)).sum();
-            smoothed_mean = sum / pixels.pixels().len() as f64;
-            println!(
-                "{node}.{port}: {}x{}, mean {smoothed_mean:.2}",
-                img.width(),
-                img.height()
-            );
-        }
-    }
+    let smoothed_mean = mean_of(&out, "smooth").ok_or("smooth.image is a gray8 image")?;
+    println!("smooth.image: mean {smoothed_mean:.2}");
 
     // 3. A sweep of sigma, minimizing delta_p; the report is data too.
     let mut sweep = segmentation(1.0);
@@ -138,10 +142,7 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     for seed in 1..=3 {
         let mut p = PipelineBuilder::new("write a test image");
         p.output_dir(&inputs);
-        p.node("scene", "scene")
-            .param("scene", "width", 48)
-            .param("scene", "height", 32)
-            .param("scene", "seed", seed);
+        add_scene(&mut p, 48, 32, seed);
         p.node("save", "save")
             .connect("save", "image", "scene.image")
             .param("save", "path", format!("scene-{seed}.png"));
@@ -210,11 +211,7 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     //    pipeline's input `image`: validation is told its format, and the
     //    run puts the image on the input's node (`input_image`).
     let mut scene = PipelineBuilder::new("make a scene");
-    scene
-        .node("scene", "scene")
-        .param("scene", "width", 96)
-        .param("scene", "height", 64)
-        .param("scene", "seed", 3);
+    add_scene(&mut scene, 96, 64, 3);
     let graph = scene
         .check(&registry, &LoadOptions::default())
         .graph
@@ -240,17 +237,9 @@ pub fn run(work: &Path) -> Result<Summary, Box<dyn std::error::Error>> {
     };
     let graph = smooth.check(&registry, &options).graph.ok_or("valid")?;
     let mut given = Given::new();
-    given.set(&graph, "input_image", frame)?;
+    given.set_input(&graph, "image", frame)?;
     let out = rt.run_given(&graph, &given).map_err(|e| format!("{e:?}"))?;
-    let mut given_mean = f64::NAN;
-    for (node, _, value) in &out.results {
-        if let (Data::Image(img), "smooth") = (value, node.as_str()) {
-            if let mmpipe_plugin_api::OwnedImage::Gray8(pixels) = img.to_owned_image() {
-                let sum: f64 = pixels.pixels().iter().map(|&v| f64::from(v)).sum();
-                given_mean = sum / pixels.pixels().len() as f64;
-            }
-        }
-    }
+    let given_mean = mean_of(&out, "smooth").unwrap_or(f64::NAN);
     println!("given and smoothed: mean {given_mean:.2}");
 
     Ok(Summary {

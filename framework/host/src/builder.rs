@@ -277,10 +277,7 @@ impl PipelineBuilder {
         line(&mut lines, "param", quote(&spec.param));
         line(&mut lines, "values", toml_text(&values));
         line(&mut lines, "metric", quote(&spec.metric));
-        let goal = match spec.goal {
-            Goal::Minimize => "minimize",
-            Goal::Maximize => "maximize",
-        };
+        let goal = spec.goal.name();
         line(&mut lines, "goal", quote(goal));
         line(
             &mut lines,

@@ -448,6 +448,16 @@ fn parse_node(id: &SKey, value: &SValue, problems: &mut Vec<Problem>) -> Option<
     Some(node)
 }
 
+/// The names of the inputs a pipeline text declares (`[pipeline] inputs`),
+/// in file order: what `--input NAME=FILE`, calibration pairs and given
+/// images bind to. As much as parses; validation reports the rest.
+pub fn declared_inputs(text: &str) -> Vec<String> {
+    let mut sources = Sources::default();
+    let id = sources.add("", text);
+    let (doc, _) = parse(&sources, id);
+    doc.meta.inputs.into_iter().map(|(key, _)| key.name).collect()
+}
+
 /// Parses a pipeline file. Returns the document (as much of it as could be
 /// read) and every problem found.
 pub fn parse(sources: &Sources, source: SourceId) -> (Document, Vec<Problem>) {

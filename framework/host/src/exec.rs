@@ -285,9 +285,9 @@ impl Job {
     /// Every node but the `given` ones, whose outputs are the images given.
     pub fn given(graph: &Graph, given: &crate::given::Given) -> Job {
         let mut job = Job::all(graph);
-        for (node, port, data) in &given.values {
+        for (node, data) in &given.values {
             job.active[*node] = false;
-            job.prefilled[*node][*port] = Some(data.clone());
+            job.prefilled[*node][0] = Some(data.clone());
         }
         job
     }

@@ -24,7 +24,7 @@ use crate::data::Data;
 use crate::graph::Graph;
 use crate::loader::Registry;
 use mmpipe_plugin_api::{
-    param_enum, params, ErrorKind, OpError, OpSchema, Operator, PixelFormat, PortSpec, RunContext,
+    param_enum, params, ErrorKind, OpError, OpSchema, Operator, PixelFormat, PortKind, PortSpec, RunContext,
 };
 
 /// The name of the host's operator for given images.
@@ -223,10 +223,28 @@ pub enum GiveError {
     },
 }
 
-/// The images given for one run: `(node index, port index, value)`.
+/// The node that stands for a named input given in memory (what
+/// [`LoadOptions::given`](crate::LoadOptions::given) and `--input`
+/// replace the input with): `input_NAME`.
+pub fn input_node(name: &str) -> String {
+    format!("input_{name}")
+}
+
+/// The host operator that gives a value for a port of `kind`.
+pub fn given_op_for(kind: &PortKind) -> &'static str {
+    match kind {
+        PortKind::Image(_) => GIVEN_OP,
+        PortKind::Scalar => ValueKind::Scalar.op(),
+        PortKind::Path => ValueKind::Path.op(),
+        PortKind::Table => ValueKind::Table.op(),
+    }
+}
+
+/// The values given for one run: `(node index, value)`, each the only
+/// output of its `given` node.
 #[derive(Debug, Clone, Default)]
 pub struct Given {
-    pub(crate) values: Vec<(usize, usize, Data)>,
+    pub(crate) values: Vec<(usize, Data)>,
 }
 
 impl Given {
@@ -235,9 +253,8 @@ impl Given {
         Given::default()
     }
 
-    /// Gives `data` as the image of the `given` node `node` of `graph`
-    /// (`input_NAME` for a pipeline input `NAME` of
-    /// [`LoadOptions::given`](crate::LoadOptions::given)).
+    /// Gives `data` as the value of the `given` node `node` of `graph`
+    /// (see [`Given::set_input`] for a pipeline input by name).
     pub fn set(&mut self, graph: &Graph, node: &str, data: Data) -> Result<(), GiveError> {
         let index = graph
             .nodes
@@ -271,13 +288,14 @@ impl Given {
                 });
             }
         }
-        self.values.retain(|(i, _, _)| *i != index);
-        self.values.push((index, 0, data));
+        self.values.retain(|(i, _)| *i != index);
+        self.values.push((index, data));
         Ok(())
     }
 
-    /// Whether node `index` has its output given.
-    pub(crate) fn has(&self, index: usize) -> bool {
-        self.values.iter().any(|(i, _, _)| *i == index)
+    /// [`Given::set`] for the pipeline input `name` (its node is
+    /// [`input_node`]`(name)`).
+    pub fn set_input(&mut self, graph: &Graph, name: &str, data: Data) -> Result<(), GiveError> {
+        self.set(graph, &input_node(name), data)
     }
 }

@@ -76,6 +76,16 @@ pub enum Goal {
     Maximize,
 }
 
+impl Goal {
+    /// The pipeline language's word for it (`goal = "minimize"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Goal::Minimize => "minimize",
+            Goal::Maximize => "maximize",
+        }
+    }
+}
+
 /// A validated `[sweep]`: one parameter of one node takes each value in
 /// turn; a scalar output is the metric; the best trial's outputs become the
 /// pipeline's outputs.

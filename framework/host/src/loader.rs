@@ -194,14 +194,22 @@ pub struct SearchPath {
 }
 
 impl SearchPath {
-    /// The standard order: `extra` (the `--plugin-dir` options), then
-    /// `MMPIPE_PLUGIN_PATH`, then beside the executable (`plugins/`, in a
-    /// cargo target folder `deps/`, and the executable's folder).
-    pub fn standard(extra: &[PathBuf]) -> Self {
+    /// The folders a user names: `extra` (the `--plugin-dir` options, or a
+    /// program's own list), then `MMPIPE_PLUGIN_PATH`. A program that links
+    /// the shipped plugins in (the Python package) searches only these.
+    pub fn user(extra: &[PathBuf]) -> Self {
         let mut dirs: Vec<PathBuf> = extra.to_vec();
         if let Some(env) = std::env::var_os("MMPIPE_PLUGIN_PATH") {
             dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
         }
+        SearchPath { dirs }
+    }
+
+    /// The standard order: [`SearchPath::user`]'s folders, then beside the
+    /// executable (`plugins/`, in a cargo target folder `deps/`, and the
+    /// executable's folder).
+    pub fn standard(extra: &[PathBuf]) -> Self {
+        let SearchPath { mut dirs } = Self::user(extra);
         if let Some(exe_dir) = std::env::current_exe()
             .ok()
             .and_then(|p| p.parent().map(Path::to_path_buf))

@@ -124,6 +124,16 @@ pub enum EdgeSide {
     Highest,
 }
 
+impl EdgeSide {
+    /// `"lowest"` or `"highest"`, as reports and JSON name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            EdgeSide::Lowest => "lowest",
+            EdgeSide::Highest => "highest",
+        }
+    }
+}
+
 /// The chosen value of a sweep or calibration is at an end of the values
 /// tried, so the best value may lie beyond them.
 ///

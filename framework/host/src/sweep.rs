@@ -196,7 +196,7 @@ fn run_with(
     // Part 1: upstream, once (without its writers when only measuring).
     let mut job = Job::given(graph, given);
     job.active = (0..n)
-        .map(|i| upstream[i] && (write || !writers[i]) && !given.has(i))
+        .map(|i| job.active[i] && upstream[i] && (write || !writers[i]))
         .collect();
     job.keep = ports_read_by(graph, &downstream);
     let part = rt.run_part(graph, &job)?;

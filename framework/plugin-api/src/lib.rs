@@ -74,6 +74,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+pub mod compare;
 mod error;
 mod export;
 pub mod host;

@@ -55,10 +55,7 @@ pub fn json(out: &RunOutput) -> serde_json::Value {
             "best": s.best,
             // `"lowest"`/`"highest"` when the best value is an end of the
             // values tried, else null.
-            "edge": s.edge().map(|e| match e.side {
-                mmpipe_host::sweep::EdgeSide::Lowest => "lowest",
-                mmpipe_host::sweep::EdgeSide::Highest => "highest",
-            }),
+            "edge": s.edge().map(|e| e.side.name()),
             "trials": s.trials.iter().map(|t| serde_json::json!({
                 "value": value_to_json(&t.value),
                 "metric": t.metric,

@@ -39,7 +39,7 @@
 #![deny(missing_docs)]
 
 use mmpipe_host::diagnostic::render;
-use mmpipe_host::graph::{Goal, Graph};
+use mmpipe_host::graph::Graph;
 use mmpipe_host::{load_file, Data, LoadOptions, Plan, Registry, Runtime, SearchPath};
 use mmpipe_plugin_api::{OwnedImage, ParamType, Value};
 use sha2::{Digest as _, Sha256};
@@ -406,10 +406,7 @@ fn describe_graph(graph: &Graph, root: &Path, out: &Path) -> String {
     }
     if let Some(sweep) = &graph.sweep {
         let values: Vec<String> = sweep.values.iter().map(ToString::to_string).collect();
-        let goal = match sweep.goal {
-            Goal::Minimize => "minimize",
-            Goal::Maximize => "maximize",
-        };
+        let goal = sweep.goal.name();
         let _ = write!(
             s,
             "\nsweep:\n  param: {}.{} ({})\n  values: [{}]\n  metric: {} ({goal})\n  table: {}\n",

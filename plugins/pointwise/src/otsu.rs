@@ -14,6 +14,7 @@
 //! Why skimage's convention: it is the reference most users check against,
 //! and for 8-bit images it agrees with OpenCV, so one choice serves both.
 
+use mmpipe_plugin_api::compare::{f32_ceil, next_up};
 use mmpipe_plugin_api::ImageView;
 
 /// The 256-bin histogram of an 8-bit image.
@@ -153,29 +154,6 @@ impl ExactF32 for f32 {
 /// (extremes, histograms) combine the same way whatever the thread count.
 const BAND_ROWS: usize = 32;
 
-/// The smallest `f32` above `x` (for finite `x`).
-fn next_up(x: f32) -> f32 {
-    if x == 0.0 {
-        f32::from_bits(1)
-    } else if x > 0.0 {
-        f32::from_bits(x.to_bits() + 1)
-    } else {
-        f32::from_bits(x.to_bits() - 1)
-    }
-}
-
-/// The smallest `f32` that is `>= e`. For an `f32` value `v`,
-/// `v >= e` exactly when `v >= ceil_f32(e)`: that is what lets the binning
-/// compare in `f32` against edges computed in `f64`.
-fn ceil_f32(e: f64) -> f32 {
-    let f = e as f32;
-    if f64::from(f) < e {
-        next_up(f)
-    } else {
-        f
-    }
-}
-
 /// The finite extremes of the rows `y0..y1`, `(+inf, -inf)` when there
 /// are none. Eight lanes, so that the loop compiles to vector min and max.
 fn extremes<T: ExactF32>(img: &ImageView<'_, T>, rows: std::ops::Range<usize>) -> (f32, f32) {
@@ -213,8 +191,8 @@ fn extremes<T: ExactF32>(img: &ImageView<'_, T>, rows: std::ops::Range<usize>) -
 /// `edge(i) <= v < edge(i + 1)` (the last bin closed at `max`): numpy's
 /// estimate is at most one bin off and its two corrections against the
 /// exact `f64` edges then land there. Here the estimate is made in `f32`
-/// and corrected as often as needed, against `ceil_f32(edge(i))`, which an
-/// `f32` value reaches exactly when it reaches `edge(i)` (see [`ceil_f32`]);
+/// and corrected as often as needed, against `f32_ceil(edge(i))`, which an
+/// `f32` value reaches exactly when it reaches `edge(i)` (see [`f32_ceil`]);
 /// so every value lands in the same bin, the histograms are equal, and so
 /// is the threshold (the same `best_split` on the same `f64` centres).
 /// A test compares the two on values placed on and around every edge.
@@ -274,9 +252,9 @@ fn otsu_image_with<T: ExactF32>(
     let mut lower = [0f32; BINS];
     let mut upper = [f32::INFINITY; BINS];
     for i in 0..BINS {
-        lower[i] = ceil_f32(edge(i));
+        lower[i] = f32_ceil(edge(i));
         if i + 1 < BINS {
-            upper[i] = ceil_f32(edge(i + 1));
+            upper[i] = f32_ceil(edge(i + 1));
         }
     }
     let scale = BINS as f32 / (max - min);

@@ -14,6 +14,7 @@
 //! The threshold is chosen by sweeping it and measuring Baddeley's Δp
 //! against the ideal (the `delta_p` operator and the pipeline's `[sweep]`).
 
+use mmpipe_plugin_api::compare::f32_ceil;
 use mmpipe_plugin_api::{
     param_choice, param_enum, params, AnyImage, CheckContext, ImageView, OpError, OpSchema, Operator,
     ParamError, PixelFormat, PortSpec, RunContext,
@@ -98,31 +99,9 @@ pub fn row_max(row: &[f32]) -> f32 {
     max
 }
 
-/// The f32 threshold equivalent to comparing f32 gradients with `mgt` in
-/// f64: the smallest f32 `c` with `c >= mgt`, so that for every f32 `rho`,
-/// `rho < c` exactly when `f64::from(rho) < mgt` (a smaller f32 is below
-/// `mgt` because `c` is the smallest not below it; a larger or equal one is
-/// at least `c`, hence at least `mgt`). NaN stays NaN: both comparisons are
-/// then false, as in f64.
-pub fn f32_threshold(mgt: f64) -> f32 {
-    let c = mgt as f32; // nearest, possibly below `mgt`
-    if f64::from(c) >= mgt || c.is_nan() || c == f32::INFINITY {
-        return c;
-    }
-    // The next f32 up (`c` is finite here, and below `mgt`).
-    let bits = c.to_bits();
-    let up = if c == 0.0 {
-        1 // the smallest positive subnormal (from +0 or -0)
-    } else if c > 0.0 {
-        bits + 1
-    } else {
-        bits - 1
-    };
-    f32::from_bits(up)
-}
-
-/// One row of Eq. 6 with the threshold as [`f32_threshold`] gives it: the
-/// fast path of [`symbol_map`], in f32 so that it vectorizes.
+/// One row of Eq. 6 with the threshold as [`f32_ceil`] gives it (the
+/// f32 bound that decides every f32 gradient as the f64 comparison with
+/// MGT does): the fast path of [`symbol_map`], in f32 so that it vectorizes.
 pub fn symbol_row(gradient: &[f32], laplacian: &[f32], threshold: f32, out: &mut [u8]) {
     // Branch-free (edges in noisy images make branches unpredictable):
     // 128 where flat, else 255 on the bright side and 0 on the dark one.
@@ -211,7 +190,7 @@ impl Operator for SymbolMap {
             )));
         }
         let mgt = params.threshold.resolve(&gradient);
-        let threshold = f32_threshold(mgt);
+        let threshold = f32_ceil(mgt);
         let mut map = ctx.alloc_for_overwrite::<u8>("image", w, h)?;
         map.par_rows(ctx, |y, row| {
             symbol_row(gradient.row(y), laplacian.row(y), threshold, row)

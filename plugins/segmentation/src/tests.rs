@@ -354,7 +354,7 @@ proptest! {
 
     #[test]
     fn issue_18_the_f32_threshold_compares_as_f64_does(mgt in any::<f64>(), rho in any::<f32>(), near in -3i32..=3) {
-        let c = f32_threshold(mgt);
+        let c = f32_ceil(mgt);
         // Values near the threshold, where rounding could differ.
         let around = f32::from_bits((mgt as f32).to_bits().wrapping_add(near as u32));
         for r in [rho, around, mgt as f32, -(mgt as f32)] {
@@ -375,7 +375,7 @@ proptest! {
         symbol_map(&gradient.view(), &laplacian.view(), mgt, &mut reference);
         let mut row = vec![0u8; w];
         for y in 0..h {
-            symbol_row(gradient.view().row(y), laplacian.view().row(y), f32_threshold(mgt), &mut row);
+            symbol_row(gradient.view().row(y), laplacian.view().row(y), f32_ceil(mgt), &mut row);
             prop_assert_eq!(&row[..], &reference[y * w..(y + 1) * w]);
         }
     }

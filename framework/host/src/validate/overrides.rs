@@ -161,7 +161,7 @@ fn replace_input(
         problems.push(p);
         return;
     };
-    let node_id = format!("input_{name}");
+    let node_id = crate::given::input_node(name);
     let matches = |r: &document::OutputRef| {
         r.node == declared.node && (r.port == declared.port || r.port.is_none() || declared.port.is_none())
     };

@@ -303,21 +303,6 @@ impl IdealSide {
             && (0..self.height).all(|y| a.row(y) == &self.mask[y * self.width..(y + 1) * self.width])
     }
 
-    /// Bytes held (for a cache's accounting).
-    pub fn bytes(&self) -> usize {
-        self.mask.len()
-            + self
-                .rows
-                .iter()
-                .map(|r| match r {
-                    KeptRow::Empty => 0,
-                    KeptRow::Window8(v) => v.len(),
-                    KeptRow::Window16(v) => v.len() * 2,
-                    KeptRow::Exact(v) => v.len() * 8,
-                })
-                .sum::<usize>()
-    }
-
     fn row(&self, y: usize) -> RowValues<'_> {
         match &self.rows[y] {
             KeptRow::Window8(v) => RowValues::Window8(v),
