@@ -446,6 +446,9 @@ class AstarResult:
     versions: dict[str, str] = field(default_factory=dict)
     # (map, start, goal) -> {"optimal": text, side: length or None}, for the problems some side got wrong
     lengths: dict[tuple, dict] = field(default_factory=dict)
+    # mmpipe with lambda = 1 (weighted by the land map, A* cell by cell): family -> per-query ms
+    weighted: dict[str, list[float]] = field(default_factory=dict)
+    weighted_reached: int = 0
 
 
 def tcod_graph(tcod, free: np.ndarray):
@@ -510,6 +513,19 @@ def bench_astar(args, data: Path) -> AstarResult:
         return res
     with open(csv_path, newline="") as f:
         rows = list(csv.DictReader(f))
+
+    # The same problems with lambda = 1: costs weighted by the land map.
+    wcsv = data / "astar-mmpipe-lambda1.csv"
+    log("astar: mmpipe evaluate --lambda 1, 1 thread")
+    r = run([args.mmpipe, "--threads", "1", "-q", "evaluate", str(sel), "--planners", "astar",
+             "--per-map", str(args.per_map), "--lambda", "1", "--csv", str(wcsv), "--json"])
+    if r.returncode == 0 and wcsv.exists():
+        with open(wcsv, newline="") as f:
+            for row in csv.DictReader(f):
+                res.weighted.setdefault(row["family"], []).append(float(row["ms"]))
+                res.weighted_reached += row["status"] == "reached"
+    else:
+        loud(f"mmpipe evaluate --lambda 1 failed: {r.stderr.strip()[-500:]}")
 
     # The same problems, grouped by map, in the order evaluate ran them.
     by_map: dict[str, list[dict]] = {}
@@ -694,10 +710,28 @@ def write_report(args, root: Path, lm: Optional[LandmapResult], fr: Optional[Fra
                 cells.append(f"{fmt_ms(p, 2)} ({fmt_ratio(r)})" if p is not None else "—")
             worst = max(ratios) if ratios else None
             vs = f"{worst[0]:.2f}× ({worst[1]})" if worst else "—"
+            if fam is None:
+                # Issue #18: at most 0.35x nano-astar over all the maps (and still at most 1x tcod).
+                nano = next((r for r, peer in ratios if peer == "nano-astar"), None)
+                ok = nano is not None and nano <= 0.35 and all(r <= 1.0 for r, _ in ratios)
+                L.append(
+                    f"| **{label}** | 1 | {fmt_ms(m, 2)} | | {cells[0]} | {cells[1]} | ≤ 0.35× nano-astar, ≤ 1× tcod | "
+                    f"{fmt_ratio(nano)} (nano-astar) | {met(nano, ok)} |"
+                )
+                continue
             L.append(
-                f"| {'**' if fam is None else ''}{label}{'**' if fam is None else ''} | 1 | {fmt_ms(m, 2)} | | "
+                f"| {label} | 1 | {fmt_ms(m, 2)} | | "
                 f"{cells[0]} | {cells[1]} | ≤ 1× tcod and nano-astar | {vs} | "
                 f"{met(worst, worst is not None and worst[0] <= 1.0)} |"
+            )
+        if asr.weighted:
+            w = statistics.median([x for xs in asr.weighted.values() for x in xs])
+            p = med(asr.peers.get("nano-astar"), None)
+            r = w / p if p else None
+            L.append(
+                f"| astar per query, λ = 1 (weighted by the land map), all maps (median ms) | 1 | {fmt_ms(w, 2)} | | | "
+                f"{fmt_ms(p, 2) if p else '—'} λ = 0 ({fmt_ratio(r)}) | ≤ 1.10× nano-astar² | {fmt_ratio(r)} | "
+                f"{met(r, r is not None and r <= 1.10)} |"
             )
     if asr and not asr.peers:
         L.append(f"| astar per query, 512×512 maps | 1 | skipped: {asr.reason} | | | | ≤ 1× tcod and nano-astar | — | |")
@@ -705,6 +739,11 @@ def write_report(args, root: Path, lm: Optional[LandmapResult], fr: Optional[Fra
           "the target is about (for A*, the larger of the two).", ""]
     if lm:
         L.append("¹ imageproc's distance transform runs on one thread: its one time is repeated in the all-threads row.")
+        L.append("")
+    if asr and asr.weighted:
+        L.append("² Issue #18: with λ > 0, at most 1.5× the λ = 0 time before Jump Point Search, which was 0.73× "
+                 "nano-astar (this page, 2026-12-17); as a ratio in one run, at most 1.5 × 0.73 ≈ 1.10× nano-astar's "
+                 "λ = 0 time (nano-astar has no weighted costs).")
         L.append("")
 
     # Notes
@@ -780,7 +819,13 @@ def write_report(args, root: Path, lm: Optional[LandmapResult], fr: Optional[Fra
                 "through the executor; the time is that node's wall time as the executor measures it (one "
                 "call, map and land map already in memory, a fresh planner per query as the operator makes "
                 "one, the path table built; the land map is an input only for the path's clearance "
-                "statistics). One thread, so no two queries run at once.",
+                "statistics). One thread, so no two queries run at once. With λ = 0 the operator runs Jump "
+                "Point Search (uniform costs); `cargo bench -p mmpipe-planning --bench planning -- astar` also "
+                "times plain cell-by-cell A* on the same maps for comparison.",
+                f"- λ = 1: the same problems with `--lambda 1`: a move into q costs its length times "
+                "1 + (1 − L(q)/255), L the land map `evaluate` computes (square:3, step 8), so Jump Point Search "
+                f"does not apply and the search is A* cell by cell; {asr.weighted_reached} of "
+                f"{sum(len(v) for v in asr.weighted.values())} problems reached.",
                 "- tcod: `tcod.path.Pathfinder` on a `CustomGraph` built once per map (outside the timing): "
                 "cost 1 on free cells, 0 on obstacles; the 4 cardinal edges cost "
                 f"{TCOD_CARDINAL} and the 4 diagonal edges {TCOD_DIAGONAL} ({TCOD_DIAGONAL}/{TCOD_CARDINAL} is a "

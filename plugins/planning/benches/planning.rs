@@ -6,7 +6,9 @@
 //!   weighted plan (Eq. 3, a = 0.1) across it; frames per second = 1 / time;
 //! * `astar/<map>`: complete-planner queries on 512×512 Moving AI maps
 //!   (problems spread over each scenario file), per query, with the planner
-//!   reused and with a fresh planner per query (what the operator does).
+//!   reused and with a fresh planner per query (what the operator does),
+//!   with λ = 0 (Jump Point Search, and plain A* for comparison) and with
+//!   λ = 1 (A* weighted by a `square:3` land map).
 //!
 //! Inputs come from `shared/data/maps` when present; otherwise random maps
 //! of the same size stand in (and the bench says so).
@@ -138,6 +140,29 @@ fn bench_astar(c: &mut Criterion) {
                 }
             })
         });
+        g.bench_function(
+            BenchmarkId::new(name, "reused planner, cell-by-cell A*, 50 queries"),
+            |b| {
+                b.iter(|| {
+                    for &(s, t) in &problems {
+                        black_box(planner.search_cell_by_cell(s, t));
+                    }
+                })
+            },
+        );
+        let se = StructuringElement::rect(3, 3).unwrap();
+        let land = landmap::landmap(&map.view(), &se, &Options::default(), &Serial).unwrap();
+        let mut weighted = Planner::new(&map.view(), Some(&land.view()), 1.0, 0);
+        g.bench_function(
+            BenchmarkId::new(name, "reused planner, lambda 1, 50 queries"),
+            |b| {
+                b.iter(|| {
+                    for &(s, t) in &problems {
+                        black_box(weighted.search(s, t));
+                    }
+                })
+            },
+        );
         g.bench_function(BenchmarkId::new(name, "fresh planner, 50 queries"), |b| {
             b.iter(|| {
                 for &(s, t) in &problems {

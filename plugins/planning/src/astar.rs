@@ -19,6 +19,12 @@
 //!   the map, admissible and consistent, so the first expansion of the goal
 //!   is optimal.
 //!
+//! With λ = 0 every move costs its length and the search is Jump Point
+//! Search ([`jump`]): the same optimal lengths with one heap entry per
+//! turning point instead of one per cell (3–15× fewer operations on the
+//! Moving AI maps, `docs/benchmarks-planning.md`). With λ > 0 the costs vary
+//! per cell and the search is A* cell by cell.
+//!
 //! Deterministic: the open list is a binary heap ordered by f, then by
 //! larger g (deeper nodes first), then by cell index, packed into one
 //! 128-bit key; no hashing anywhere.
@@ -34,26 +40,27 @@ use mmpipe_plugin_api::{
     params, CheckContext, ImageView, OpError, OpSchema, Operator, ParamError, PixelFormat, Point, PortSpec,
     RunContext,
 };
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+
+mod jump;
 
 /// An open-list entry, packed into one integer so that the heap compares
 /// a single key: f (as its f64 bits, which order like the values for
 /// f ≥ 0), then larger g first (the complement of g's f32 bits), then the
-/// smaller cell index. The max-heap pops the complement of that key.
+/// smaller cell index. The heap (of `Reverse`) pops the smallest key.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Node(u128);
 
 impl Node {
     #[inline]
     fn new(f: f64, g: f64, idx: u32) -> Self {
-        let key =
-            (u128::from(f.to_bits()) << 64) | (u128::from(!(g as f32).to_bits()) << 32) | u128::from(idx);
-        Node(!key)
+        Node((u128::from(f.to_bits()) << 64) | (u128::from(!(g as f32).to_bits()) << 32) | u128::from(idx))
     }
 
     #[inline]
     fn idx(self) -> usize {
-        (!self.0 & 0xffff_ffff) as usize
+        (self.0 & 0xffff_ffff) as usize
     }
 }
 
@@ -75,7 +82,9 @@ pub struct Planner {
     g: Vec<f64>,
     parent: Vec<u32>,
     closed: Vec<u64>,
-    heap: BinaryHeap<Node>,
+    heap: BinaryHeap<Reverse<Node>>,
+    /// Whether a search has written `g` and `closed` since they were made.
+    used: bool,
 }
 
 impl Planner {
@@ -129,6 +138,7 @@ impl Planner {
             parent: vec![u32::MAX; n],
             closed: vec![0u64; n.div_ceil(64)],
             heap: BinaryHeap::new(),
+            used: false,
         }
     }
 
@@ -139,7 +149,45 @@ impl Planner {
 
     /// The cheapest path from `start` to `goal` and its cost, or `None` when
     /// none exists. Both must be passable.
+    ///
+    /// On a map of uniform cost (no land-map weighting) this is Jump Point
+    /// Search ([`jump`]), otherwise A* cell by cell; both return an optimal
+    /// path, and the cost is the path's moves summed in order.
     pub fn search(
+        &mut self,
+        start: (usize, usize),
+        goal: (usize, usize),
+    ) -> Option<(Vec<(usize, usize)>, f64)> {
+        if self.land.is_some() {
+            return self.search_cell_by_cell(start, goal);
+        }
+        if !self.is_passable(start.0, start.1) || !self.is_passable(goal.0, goal.1) {
+            return None;
+        }
+        let index = |(x, y): (usize, usize)| (y + 1) * self.pw + x + 1;
+        let (s, t) = (index(start), index(goal));
+        let points = self.search_jump_points(s, t)?;
+        let mut cost = 0.0;
+        for pair in points.windows(2) {
+            let diagonal = pair[0].0 != pair[1].0 && pair[0].1 != pair[1].1;
+            cost += if diagonal { SQRT_2 } else { 1.0 };
+        }
+        Some((points, cost))
+    }
+
+    /// Clears the search state of the previous query.
+    fn reset(&mut self) {
+        if self.used {
+            self.g.fill(f64::INFINITY);
+            self.closed.fill(0);
+            self.heap.clear();
+        }
+        self.used = true;
+    }
+
+    /// Plain A*, one heap entry per improved cell: the search for weighted
+    /// maps, and the reference Jump Point Search is tested against.
+    pub fn search_cell_by_cell(
         &mut self,
         start: (usize, usize),
         goal: (usize, usize),
@@ -150,16 +198,17 @@ impl Planner {
         let pw = self.pw;
         let index = |(x, y): (usize, usize)| (y + 1) * pw + x + 1;
         let (s, t) = (index(start), index(goal));
-        self.g.fill(f64::INFINITY);
-        self.closed.fill(0);
-        self.heap.clear();
+        self.reset();
         let goal_p = (goal.0 + 1, goal.1 + 1);
         let h_scale = self.h_scale;
         let heuristic = |x: usize, y: usize| h_scale * octile((x, y), goal_p);
         self.g[s] = 0.0;
         self.parent[s] = u32::MAX;
-        self.heap
-            .push(Node::new(heuristic(start.0 + 1, start.1 + 1), 0.0, s as u32));
+        self.heap.push(Reverse(Node::new(
+            heuristic(start.0 + 1, start.1 + 1),
+            0.0,
+            s as u32,
+        )));
         let ipw = pw as isize;
         // Row-major move order; diagonals carry the indices of the two
         // orthogonal cells they pass.
@@ -177,7 +226,7 @@ impl Planner {
         let open = &self.open;
         let land = self.land.as_deref();
         let factor = &self.factor;
-        while let Some(node) = self.heap.pop() {
+        while let Some(Reverse(node)) = self.heap.pop() {
             let p = node.idx();
             if self.closed[p / 64] >> (p % 64) & 1 != 0 {
                 continue;
@@ -216,7 +265,7 @@ impl Planner {
                     self.g[q] = ng;
                     self.parent[q] = p as u32;
                     let f = ng + heuristic((px + dx) as usize, (py + dy) as usize);
-                    self.heap.push(Node::new(f, ng, q as u32));
+                    self.heap.push(Reverse(Node::new(f, ng, q as u32)));
                 }
             }
         }
@@ -284,7 +333,8 @@ impl Operator for AStar {
              of the Moving AI .scen files), larger lambda prefers clearance. Cells whose land-map value is \
              below `clearance` are forbidden (a robot radius: with a land map of step s, clearance k*s \
              keeps k dilations away from obstacles). Octile heuristic, deterministic tie-breaking (f, then \
-             larger g, then row-major cell index). Clearance statistics of the path come from the land \
+             larger g, then row-major cell index); with lambda = 0, Jump Point Search (the same optimal \
+             lengths, far fewer heap operations). Clearance statistics of the path come from the land \
              map when connected, else from the map.",
         )
         .input(
@@ -644,6 +694,46 @@ mod tests {
             let outside = start.0.abs_diff(goal.0).max(start.1.abs_diff(goal.1)) > r;
             prop_assume!(outside && map.get(start.0, start.1) != 0);
             prop_assert_eq!(Planner::new(&map.view(), None, 0.0, 0).search(start, goal), None);
+        }
+
+        #[test]
+        fn jump_point_search_matches_cell_by_cell_a_star(
+            (w, h) in (1usize..48, 1usize..48),
+            density in 0u32..60,
+            seed in any::<u64>(),
+            clearance in prop_oneof![Just(0u8), 0u8..200],
+            s in any::<(u16, u16, u16, u16)>(),
+        ) {
+            // Costs equal to plain A*'s, on maps from open to cluttered, with
+            // a clearance bound (which only changes which cells are free).
+            let start = (s.0 as usize % w, s.1 as usize % h);
+            let goal = (s.2 as usize % w, s.3 as usize % h);
+            let ends = |x: usize, y: usize| (x, y) == start || (x, y) == goal;
+            let mut map = random_map(w, h, density, seed);
+            for (x, y) in [start, goal] {
+                map.pixels_mut()[y * w + x] = 255;
+            }
+            let land = Image::from_fn(w, h, |x, y| {
+                if ends(x, y) { 255 } else { (crate::testutil::mix(seed ^ (y * w + x) as u64) % 256) as u8 }
+            });
+            let mut planner = Planner::new(&map.view(), Some(&land.view()), 0.0, clearance);
+            let reference = planner.search_cell_by_cell(start, goal);
+            let jumped = planner.search(start, goal);
+            match (reference, jumped) {
+                (None, None) => {}
+                (Some((_, best)), Some((points, cost))) => {
+                    prop_assert!((cost - best).abs() <= 1e-9 * best.max(1.0), "jump points {cost} vs A* {best}");
+                    prop_assert_eq!(points[0], start);
+                    prop_assert_eq!(*points.last().unwrap(), goal);
+                    for pair in points.windows(2) {
+                        let ((x0, y0), (x1, y1)) = (pair[0], pair[1]);
+                        let mv = (x1 as i64 - x0 as i64, y1 as i64 - y0 as i64);
+                        let free = |x: usize, y: usize| planner.is_passable(x, y);
+                        prop_assert_eq!(grid::step(x0, y0, mv, w, h, free), Some((x1, y1)));
+                    }
+                }
+                (r, j) => prop_assert!(false, "A* {:?} but jump points {:?}", r.map(|r| r.1), j.map(|j| j.1)),
+            }
         }
 
         #[test]
