@@ -848,6 +848,11 @@ def write_report(args, root, selected, samples, thread_counts, env, missing_ops,
         "`VarianceFilter` uses its default boundary.",
         "",
     ]
+    # Sections measured by other scripts or by hand live below the marker
+    # and are kept across regenerations.
+    marker = "<!-- kept by peers.py: sections measured separately below -->"
+    if out.exists() and marker in out.read_text():
+        lines += [out.read_text().split(marker, 1)[1].strip("\n").join([marker + "\n\n", ""])]
     out.write_text("\n".join(lines))
     log(f"wrote {out}")
 

@@ -43,6 +43,11 @@ GLOBAL = {
     "warp_perspective": "an output pixel may come from anywhere in the input",
     "symbol_map": "its threshold is a fraction of the largest gradient of the whole image",
     "binarize_symbols": "it reads the whole-image threshold of the symbol map",
+    "reconstruct": "a value can propagate from the marker across the whole mask",
+    "fill_holes": "whether a region is a hole depends on its connection to the image border",
+    "hysteresis": "a weak pixel is kept through a chain of pixels that may cross the whole image",
+    "h_maxima": "the height of a maximum depends on paths across the whole image",
+    "h_minima": "the depth of a minimum depends on paths across the whole image",
 }
 
 

@@ -68,7 +68,7 @@ def test_halos_come_from_the_se_and_kernel():
     assert mdask.halo("erode", {"se": [[0, 1, 0], [1, 1, 1], [0, 1, 0]]}) == (1, 1)
 
 
-@pytest.mark.parametrize("op", ["distance_transform", "landmap", "delta_p", "weighted_planner"])
+@pytest.mark.parametrize("op", ["distance_transform", "landmap", "delta_p", "weighted_planner", "fill_holes", "h_maxima"])
 def test_global_operators_are_refused_with_what_to_do(op):
     with pytest.raises(ValueError, match=r"cannot run chunk by chunk: .*Rechunk to one block"):
         mdask.apply(op, da.zeros((10, 10), dtype=np.uint8, chunks=5))

@@ -32,12 +32,23 @@ IMAGE_CASES = [
     ("boundary", {"mask": "mask"}, {"connectivity": 4}),
     ("landmap", {"map": "mask"}, {"se": "square:3", "step": 8}),
     ("combine", {"a": "f32", "b": "f32"}, {"weight_b": -0.5, "normalize": "range"}),
+    ("reconstruct", {"marker": "u8sparse", "mask": "u8"}, {}),
+    ("reconstruct", {"marker": "f32", "mask": "f32low"}, {"method": "erosion", "connectivity": 4}),
+    ("fill_holes", {"image": "mask"}, {}),
+    ("hysteresis", {"image": "f32"}, {"low": 100.0, "high": 240.5, "connectivity": 8}),
+    ("h_maxima", {"image": "u16"}, {"h": 9000}),
+    ("h_minima", {"image": "f32"}, {"h": 30.5}),
 ]
 
 
 def make(kind, shape=(37, 45)):
     if kind == "mask":
         return blobs(shape)
+    if kind == "u8sparse":  # below the "u8" noise everywhere: a reconstruction marker
+        base = noise(shape, np.uint8)
+        return np.where(np.arange(base.size).reshape(shape) % 17 == 0, base, 0).astype(np.uint8)
+    if kind == "f32low":  # below the "f32" noise everywhere: a mask for reconstruction by erosion
+        return (noise(shape, np.float32) * np.float32(0.5)).astype(np.float32)
     dtype = {"u8": np.uint8, "u16": np.uint16, "f32": np.float32}[kind]
     return noise(shape, dtype)
 

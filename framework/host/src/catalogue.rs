@@ -50,6 +50,11 @@ pub const SHIPPED: &[ShippedPlugin] = &[
         ],
     },
     ShippedPlugin {
+        name: "geodesic",
+        crate_name: "mmpipe-geodesic",
+        operators: &["fill_holes", "h_maxima", "h_minima", "hysteresis", "reconstruct"],
+    },
+    ShippedPlugin {
         name: "planning",
         crate_name: "mmpipe-planning",
         operators: &[
