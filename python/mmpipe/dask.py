@@ -48,6 +48,8 @@ GLOBAL = {
     "hysteresis": "a weak pixel is kept through a chain of pixels that may cross the whole image",
     "h_maxima": "the height of a maximum depends on paths across the whole image",
     "h_minima": "the depth of a minimum depends on paths across the whole image",
+    "thin": "a pixel survives or not after as many passes as the object is thick",
+    "skeletonize": "a pixel survives or not after as many passes as the object is thick",
 }
 
 

@@ -38,6 +38,8 @@ IMAGE_CASES = [
     ("hysteresis", {"image": "f32"}, {"low": 100.0, "high": 240.5, "connectivity": 8}),
     ("h_maxima", {"image": "u16"}, {"h": 9000}),
     ("h_minima", {"image": "f32"}, {"h": 30.5}),
+    ("thin", {"image": "mask"}, {}),
+    ("skeletonize", {"image": "mask"}, {}),
 ]
 
 

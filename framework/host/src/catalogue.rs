@@ -82,6 +82,11 @@ pub const SHIPPED: &[ShippedPlugin] = &[
         operators: &["binarize_symbols", "boundary", "symbol_map"],
     },
     ShippedPlugin {
+        name: "thinning",
+        crate_name: "mmpipe-thinning",
+        operators: &["skeletonize", "thin"],
+    },
+    ShippedPlugin {
         name: "synth",
         crate_name: "mmpipe-synth",
         operators: &["room", "scene"],
