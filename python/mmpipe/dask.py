@@ -50,6 +50,7 @@ GLOBAL = {
     "h_minima": "the depth of a minimum depends on paths across the whole image",
     "thin": "a pixel survives or not after as many passes as the object is thick",
     "skeletonize": "a pixel survives or not after as many passes as the object is thick",
+    "canny": "its hysteresis keeps a weak edge through a chain that may cross the whole image",
 }
 
 
@@ -92,6 +93,8 @@ def halo(op: str, params: Dict[str, Any]) -> Tuple[int, int]:
     if op == "boundary":
         # A mask pixel with a background neighbour (4- or 8-connected).
         return 1, 1
+    if op == "sobel":
+        return 1, 1
     if op == "invert":
         return 0, 0
     if op == "threshold":
@@ -105,7 +108,7 @@ def halo(op: str, params: Dict[str, Any]) -> Tuple[int, int]:
     raise ValueError(
         f"mmpipe.dask does not know the halo of `{op}`: it runs only the shipped neighbourhood and "
         "pointwise operators (erode, dilate, opening, closing, tophat, blackhat, gradient, laplacian, "
-        "gaussian, variance, boundary, invert, threshold with a fixed value)"
+        "gaussian, variance, boundary, sobel, invert, threshold with a fixed value)"
     )
 
 

@@ -42,7 +42,7 @@ pyo3::create_exception!(
 );
 
 /// The shipped plugins, linked in.
-const LINKED: [(&str, EntryFn); 10] = [
+const LINKED: [(&str, EntryFn); 11] = [
     ("io", mmpipe_io::mmpipe_linked_entry),
     ("filters", mmpipe_filters::mmpipe_linked_entry),
     ("morphology", mmpipe_morphology::mmpipe_linked_entry),
@@ -52,6 +52,7 @@ const LINKED: [(&str, EntryFn); 10] = [
     ("planning", mmpipe_planning::mmpipe_linked_entry),
     ("geodesic", mmpipe_geodesic::mmpipe_linked_entry),
     ("thinning", mmpipe_thinning::mmpipe_linked_entry),
+    ("edges", mmpipe_edges::mmpipe_linked_entry),
     ("synth", mmpipe_synth::mmpipe_linked_entry),
 ];
 

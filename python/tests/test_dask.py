@@ -25,6 +25,8 @@ CASES = [
     ("variance", np.float32, {"size": 7}),
     ("invert", np.uint8, {}),
     ("threshold", np.float32, {"threshold": {"value": 120.0}}),
+    ("sobel", np.uint8, {}),
+    ("sobel", np.float32, {"output": "direction"}),
 ]
 
 # Odd sizes, chunks of one row, chunks smaller than the halo.
@@ -68,7 +70,7 @@ def test_halos_come_from_the_se_and_kernel():
     assert mdask.halo("erode", {"se": [[0, 1, 0], [1, 1, 1], [0, 1, 0]]}) == (1, 1)
 
 
-@pytest.mark.parametrize("op", ["distance_transform", "landmap", "delta_p", "weighted_planner", "fill_holes", "h_maxima"])
+@pytest.mark.parametrize("op", ["distance_transform", "landmap", "delta_p", "weighted_planner", "fill_holes", "h_maxima", "canny", "thin"])
 def test_global_operators_are_refused_with_what_to_do(op):
     with pytest.raises(ValueError, match=r"cannot run chunk by chunk: .*Rechunk to one block"):
         mdask.apply(op, da.zeros((10, 10), dtype=np.uint8, chunks=5))

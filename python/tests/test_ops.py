@@ -40,6 +40,9 @@ IMAGE_CASES = [
     ("h_minima", {"image": "f32"}, {"h": 30.5}),
     ("thin", {"image": "mask"}, {}),
     ("skeletonize", {"image": "mask"}, {}),
+    ("sobel", {"image": "u8"}, {}),
+    ("sobel", {"image": "f32"}, {"output": "direction"}),
+    ("canny", {"image": "u8"}, {"sigma": 1.5, "low": 30, "high": 90}),
 ]
 
 

@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 pub fn registry() -> &'static Registry {
     static REGISTRY: OnceLock<Registry> = OnceLock::new();
     REGISTRY.get_or_init(|| {
-        let plugins: [(&str, EntryFn); 10] = [
+        let plugins: [(&str, EntryFn); 11] = [
             ("io", mmpipe_io::mmpipe_linked_entry),
             ("filters", mmpipe_filters::mmpipe_linked_entry),
             ("morphology", mmpipe_morphology::mmpipe_linked_entry),
@@ -21,6 +21,7 @@ pub fn registry() -> &'static Registry {
             ("planning", mmpipe_planning::mmpipe_linked_entry),
             ("geodesic", mmpipe_geodesic::mmpipe_linked_entry),
             ("thinning", mmpipe_thinning::mmpipe_linked_entry),
+            ("edges", mmpipe_edges::mmpipe_linked_entry),
             ("synth", mmpipe_synth::mmpipe_linked_entry),
         ];
         let mut registry = Registry::default();

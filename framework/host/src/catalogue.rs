@@ -26,6 +26,11 @@ pub const SHIPPED: &[ShippedPlugin] = &[
         operators: &["delta_p", "distance_transform"],
     },
     ShippedPlugin {
+        name: "edges",
+        crate_name: "mmpipe-edges",
+        operators: &["canny", "sobel"],
+    },
+    ShippedPlugin {
         name: "filters",
         crate_name: "mmpipe-filters",
         operators: &["gaussian", "variance"],

@@ -84,6 +84,7 @@ pub mod operator;
 pub mod parallel;
 pub mod params;
 pub mod random;
+pub mod reconstruction;
 pub mod schema;
 pub mod se;
 pub mod testing;

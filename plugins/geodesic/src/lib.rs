@@ -2,7 +2,8 @@
 //!
 //! Geodesic morphology: operators that propagate values through an image
 //! under a constraint, all built on one kernel, morphological
-//! reconstruction ([`reconstruct`], Vincent's fast hybrid algorithm):
+//! reconstruction ([`reconstruct`], Vincent's fast hybrid algorithm, which
+//! lives in the plugin API so that other plugins can build on it too):
 //!
 //! | operator | what | built as |
 //! |---|---|---|
@@ -27,7 +28,10 @@
 //! everywhere in mmpipe (scikit-image returns 0/1 or booleans).
 #![forbid(unsafe_code)]
 
-pub mod reconstruct;
+pub use mmpipe_plugin_api::reconstruction as reconstruct;
+
+#[cfg(test)]
+mod reconstruct_tests;
 
 use mmpipe_plugin_api::{
     param_enum, params, AnyImage, ImageView, OpError, OpSchema, Operator, Pixel, PixelFormat, PortSpec,
