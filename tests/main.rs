@@ -6,6 +6,7 @@
 
 mod support;
 
+mod boundaries;
 mod cli;
 mod diagnostics;
 mod evaluate;

@@ -12,6 +12,7 @@
 
 mod apply;
 mod batch;
+mod boundaries;
 mod calibrate;
 mod docs;
 mod evaluate;
@@ -101,6 +102,9 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Run every planner on folders of benchmark maps and tabulate how each does.
     Evaluate(evaluate::EvaluateArgs),
+    /// Score boundary maps against human annotations: the BSDS500 boundary benchmark (ODS, OIS, AP).
+    #[command(name = "evaluate-boundaries")]
+    EvaluateBoundaries(boundaries::BoundaryArgs),
     /// Draw a pipeline as a graph (Graphviz DOT or Mermaid).
     Graph {
         #[command(flatten)]
@@ -382,6 +386,15 @@ fn main() -> ExitCode {
             };
             handle_interrupts(&rt);
             evaluate::evaluate(args, &registry, &rt, cli.global.quiet, color)
+        }
+        Command::EvaluateBoundaries(args) => {
+            let registry = load_registry(&cli.global);
+            let rt = match runtime(&cli.global) {
+                Ok(rt) => rt,
+                Err(code) => return code,
+            };
+            handle_interrupts(&rt);
+            boundaries::evaluate_boundaries(args, &registry, &rt, cli.global.quiet, color)
         }
     }
 }

@@ -40,6 +40,7 @@
 //! which.
 #![deny(missing_docs)]
 
+pub mod boundaries;
 pub mod discover;
 pub mod pipelines;
 pub mod problems;
