@@ -19,7 +19,7 @@ use std::process::ExitCode;
 /// Arguments of `mmpipe evaluate-boundaries`.
 #[derive(Debug, Args)]
 pub struct BoundaryArgs {
-    /// Folder with `index.csv` (columns id, boundary, and optionally pb; one row per human annotation, paths relative to the folder).
+    /// Folder with `index.csv` (columns id, boundary, and optionally pb; one row per human annotation, paths relative to the folder or to its parent).
     #[arg(value_name = "DIR")]
     dir: PathBuf,
     /// Folder of boundary maps to score, `<id>.png` (8-bit: strength = value / 255, or binary); default: the index's `pb` column.
@@ -40,6 +40,17 @@ pub struct BoundaryArgs {
     /// Print the figures as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// A path of the index: relative to its folder, or, when nothing is there,
+/// to the folder's parent (the convention of a data set index that covers
+/// several folders, as `shared/data/segmentation`'s).
+fn resolve(dir: &Path, path: &str) -> PathBuf {
+    let here = dir.join(path);
+    match dir.parent() {
+        Some(parent) if !here.exists() && parent.join(path).exists() => parent.join(path),
+        _ => here,
+    }
 }
 
 /// The images of the folder: annotations grouped by id, in id order.
@@ -71,10 +82,10 @@ fn images(args: &BoundaryArgs) -> Result<Vec<BoundaryImage>, String> {
                 .ok_or_else(|| format!("{}:{}: no column {}", index.display(), n + 2, c + 1))
         };
         let id = field(id_col)?.to_string();
-        let gt = args.dir.join(field(gt_col)?);
+        let gt = resolve(&args.dir, field(gt_col)?);
         let pb = match (&args.pb, pb_col) {
             (Some(dir), _) => Some(dir.join(format!("{id}.png"))),
-            (None, Some(c)) => Some(args.dir.join(field(c)?)),
+            (None, Some(c)) => Some(resolve(&args.dir, field(c)?)),
             (None, None) => None,
         };
         let entry = by_id.entry(id).or_insert_with(|| (pb.clone(), Vec::new()));

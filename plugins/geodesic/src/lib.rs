@@ -271,6 +271,9 @@ params! {
         /// or 8 (as the hysteresis inside Canny detectors)
         #[param(one_of(&[4, 8]))]
         pub connectivity: u8 = 4,
+        /// Read `low` and `high` as fractions of the image's largest value (NaN left out), as MGT
+        /// = f * max rho, instead of grey levels
+        pub relative: bool = false,
     }
 }
 
@@ -291,8 +294,9 @@ impl Operator for Hysteresis {
              such pixels holds a pixel above `high` (strictly): the reconstruction by dilation of the \
              mask `> high` under the mask `> low`. A `low` above `high` is lowered to `high`. Equal to \
              skimage.filters.apply_hysteresis_threshold (4-connected by default; its `low` compares in \
-             f64, and so do both thresholds here: a grayf32 pixel is widened exactly). NaN pixels are \
-             never kept.",
+             f64, and so do both thresholds here: a grayf32 pixel is widened exactly). With `relative = \
+             true` both thresholds are fractions of the image's largest value (NaN left out), as MGT \
+             is a fraction of the largest gradient. NaN pixels are never kept.",
         )
         .input(
             PortSpec::image("image", &PixelFormat::ALL)
@@ -307,7 +311,9 @@ impl Operator for Hysteresis {
 
     fn run(&self, ctx: &RunContext<'_>, p: &HysteresisParams) -> Result<(), OpError> {
         let c = connectivity(p.connectivity);
-        let (low, high) = (p.low.min(p.high), p.high);
+        let img = ctx.image("image")?;
+        let scale = if p.relative { image_max(&img) } else { 1.0 };
+        let (low, high) = (p.low.min(p.high) * scale, p.high * scale);
         fn go<T: Level + Pixel>(
             ctx: &RunContext<'_>,
             img: ImageView<'_, T>,
@@ -318,11 +324,27 @@ impl Operator for Hysteresis {
             let kept = hysteresis(&levels(&img), low, high, c);
             write_binary(ctx, img.width(), img.height(), &kept)
         }
-        match ctx.image("image")? {
+        match img {
             AnyImage::Gray8(v) => go(ctx, v, low, high, c),
             AnyImage::Gray16(v) => go(ctx, v, low, high, c),
             AnyImage::GrayF32(v) => go(ctx, v, low, high, c),
         }
+    }
+}
+
+/// The largest value of an image, NaN left out (−inf when there is none).
+fn image_max(img: &AnyImage<'_>) -> f64 {
+    fn go<T: Level + Pixel>(v: &ImageView<'_, T>) -> f64 {
+        v.rows()
+            .flat_map(|r| r.iter())
+            .map(|p| p.to_f64())
+            .filter(|p| !p.is_nan())
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+    match img {
+        AnyImage::Gray8(v) => go(v),
+        AnyImage::Gray16(v) => go(v),
+        AnyImage::GrayF32(v) => go(v),
     }
 }
 

@@ -150,7 +150,19 @@ fn hysteresis_keeps_weak_pixels_connected_to_strong_ones() {
         ("high", Value::Float(150.0)),
         ("connectivity", Value::Int(8)),
     ];
-    let out = testing::run(&Hysteresis, &[("image", img.into())], &eight).unwrap();
+    let out = testing::run(&Hysteresis, &[("image", img.clone().into())], &eight).unwrap();
+    assert_eq!(
+        gray8(&out).pixels(),
+        &[255, 255, 255, 0, 255, 255, 0, 0, 0, 255, 0, 0]
+    );
+    // The same as fractions of the largest value (200): 0.25 and 0.75.
+    let relative = [
+        ("low", Value::Float(0.25)),
+        ("high", Value::Float(0.75)),
+        ("connectivity", Value::Int(8)),
+        ("relative", Value::Bool(true)),
+    ];
+    let out = testing::run(&Hysteresis, &[("image", img.into())], &relative).unwrap();
     assert_eq!(
         gray8(&out).pixels(),
         &[255, 255, 255, 0, 255, 255, 0, 0, 0, 255, 0, 0]

@@ -39,11 +39,13 @@ use mmpipe_plugin_api::{
 };
 
 param_choice! {
-    /// How the `threshold` parameter chooses the threshold: `{ value = 128 }`
-    /// or `"otsu"`.
+    /// How the `threshold` parameter chooses the threshold: `{ value = 128 }`,
+    /// `{ fraction_of_max = 0.6 }` or `"otsu"`.
     pub enum ThresholdChoice {
         /// a fixed threshold t, in the image's grey levels
         Value(f64) = "value",
+        /// t = this fraction of the image's largest value (NaN left out), as MGT = f * max rho
+        FractionOfMax(f64) = "fraction_of_max",
         /// Otsu's threshold, maximizing the between-class variance
         Otsu = "otsu",
     }
@@ -53,7 +55,8 @@ params! {
     /// Parameters of `threshold`.
     #[derive(Debug, Clone, PartialEq)]
     pub struct ThresholdParams {
-        /// How t is chosen: "otsu", or { value = t } for a fixed threshold
+        /// How t is chosen: "otsu", { value = t } for a fixed threshold, or { fraction_of_max = f }
+        /// for t = f * the image's maximum
         pub threshold: ThresholdChoice = ThresholdChoice::Otsu,
         /// Write 255 where the pixel is <= t instead (the complement)
         pub invert: bool = false,
@@ -76,7 +79,9 @@ impl Operator for Threshold {
             "Writes a binary gray8 image: 255 where the pixel is strictly greater than the threshold \
              t, 0 elsewhere (OpenCV THRESH_BINARY, skimage `image > t`); with `invert = true` the \
              complement, 255 where the pixel is <= t (THRESH_BINARY_INV). The threshold is a fixed \
-             value (`threshold = { value = 128 }`, compared in f64 with the pixel value) or Otsu's \
+             value (`threshold = { value = 128 }`, compared in f64 with the pixel value), a fraction of \
+             the image's largest value (`threshold = { fraction_of_max = 0.6 }`: t = 0.6 * max, NaN \
+             left out; an edge-strength map thresholded as MGT thresholds the gradient) or Otsu's \
              (`threshold = \"otsu\"`, the default): the t maximizing the between-class variance of \
              the histogram split into pixels <= t and pixels > t, the first one on ties. gray8: 256 \
              bins, one per level, so t is an integer and equals skimage.filters.threshold_otsu and \
@@ -105,6 +110,7 @@ impl Operator for Threshold {
         let img = ctx.image("image")?;
         let t = match (choice, img) {
             (ThresholdChoice::Value(t), _) => t,
+            (ThresholdChoice::FractionOfMax(f), img) => f * image_max(&img),
             (ThresholdChoice::Otsu, AnyImage::Gray8(v)) => f64::from(otsu::otsu_u8(&otsu::histogram_u8(v))),
             (ThresholdChoice::Otsu, AnyImage::Gray16(v)) => otsu::otsu_image(ctx, v)?,
             (ThresholdChoice::Otsu, AnyImage::GrayF32(v)) => otsu::otsu_image(ctx, v)?,
@@ -134,6 +140,28 @@ impl Operator for Threshold {
             AnyImage::GrayF32(src) => binarize(ctx, &mut out, src, t, fg, bg)?,
         }
         ctx.set_scalar("threshold", t)
+    }
+}
+
+/// The largest value of the image (NaN left out; −inf for an empty or
+/// all-NaN image).
+fn image_max(img: &AnyImage<'_>) -> f64 {
+    fn go<T: mmpipe_plugin_api::Pixel + Into<f64>>(v: &ImageView<'_, T>) -> f64 {
+        let mut m = f64::NEG_INFINITY;
+        for y in 0..v.height() {
+            for &p in v.row(y) {
+                let p: f64 = p.into();
+                if p > m {
+                    m = p;
+                }
+            }
+        }
+        m
+    }
+    match img {
+        AnyImage::Gray8(v) => go(v),
+        AnyImage::Gray16(v) => go(v),
+        AnyImage::GrayF32(v) => go(v),
     }
 }
 

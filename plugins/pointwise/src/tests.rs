@@ -67,6 +67,11 @@ fn schemas_are_documented() {
                 "a fixed threshold t, in the image's grey levels"
             ),
             (
+                "fraction_of_max",
+                Some((None, None)),
+                "t = this fraction of the image's largest value (NaN left out), as MGT = f * max rho"
+            ),
+            (
                 "otsu",
                 None,
                 "Otsu's threshold, maximizing the between-class variance"
@@ -77,6 +82,18 @@ fn schemas_are_documented() {
         Invert.schema().outputs[0].same_format_as.as_deref(),
         Some("image")
     );
+}
+
+#[test]
+fn a_fraction_of_the_maximum_thresholds_relative_to_the_brightest_pixel() {
+    let fraction = |f: f64| Value::Table(vec![("fraction_of_max".into(), Value::Float(f))]);
+    let img = Image::from_vec(5, 1, vec![0.0f32, 10.0, 30.0, f32::NAN, 40.0]);
+    let (bin, t) = run_threshold(img.into(), &[("threshold", fraction(0.5))]).unwrap();
+    assert_eq!(t, 20.0);
+    assert_eq!(bin.pixels(), &[0, 0, 255, 0, 255]);
+    let img = Image::from_vec(3, 1, vec![50u8, 100, 200]);
+    let (bin, t) = run_threshold(img.into(), &[("threshold", fraction(0.5))]).unwrap();
+    assert_eq!((t, bin.pixels()), (100.0, &[0u8, 0, 255][..]));
 }
 
 #[test]
