@@ -19,6 +19,9 @@ thresholds, maxDist 0.0075, maps thinned: the suite's defaults).
   over the magnitude range; a pixel's strength is the largest high at which
   it is an edge (scaled to 8 bits), so thresholding the map sweeps Canny's
   high threshold.
+- `mgt-zero-crossings`: the gradient kept only on the zero crossings of the
+  morphological Laplacian (`zero_crossings`), divided by its maximum:
+  thresholding it at t is `pipelines/mgt-zero-crossings.toml` at fraction t.
 - `mgt+hysteresis`: `hysteresis` of the same gradient with low = 0.5 high,
   high = 40 fractions of its maximum, stacked the same way: MGT as the high
   threshold with half of it as the low one. (The benchmark thins every
@@ -81,7 +84,7 @@ def main() -> int:
     # The index's paths are relative to its parent folder (bsds500/images/...).
     base = data.parent
     ids = sorted({r["id"]: base / r["image"] for r in rows}.items())
-    methods = ["sobel", "mgt", "canny", "mgt+hysteresis"]
+    methods = ["sobel", "mgt", "canny", "mgt+hysteresis", "mgt-zero-crossings"]
     for m in methods:
         (work / m).mkdir(parents=True, exist_ok=True)
     fractions = (np.arange(args.steps) + 1) / (args.steps + 1)
@@ -92,6 +95,11 @@ def main() -> int:
         apply(args.mmpipe, "gaussian", {"image": image}, {"sigma": 1.0, "output": "grayf32"}, smooth)
         grad = apply(args.mmpipe, "gradient", {"image": smooth}, {"se": "square:3"}, tmp / "grad.npy")
         Image.fromarray(to8(grad)).save(work / "mgt" / f"{image_id}.png")
+        lap = tmp / "lap.npy"
+        apply(args.mmpipe, "laplacian", {"image": smooth}, {"se": "square:3"}, lap)
+        zc = apply(args.mmpipe, "zero_crossings", {"gradient": tmp / "grad.npy", "laplacian": lap},
+                   {"threshold": "{fraction_of_max = 0.0}"}, tmp / "zc.npy")
+        Image.fromarray(to8(np.where(zc != 0, grad, 0))).save(work / "mgt-zero-crossings" / f"{image_id}.png")
         # Canny's magnitude is 4x a step for 8-bit input; sweep high over it.
         top = float(sob.max())
         masks = []

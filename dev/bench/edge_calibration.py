@@ -15,9 +15,12 @@ calibration half is then read off the scoring half. Flows:
 - MGT, rule `edges` (`pipelines/mgt.toml`, fraction 0.05 … 0.95);
 - MGT, thinned (`pipelines/mgt-thin.toml`);
 - MGT hysteresis (high = MGT, low 0.3 of the maximum), thinned (`pipelines/mgt-hysteresis.toml`);
+- MGT zero crossings: where the Laplacian changes sign and ρ ≥ f · max (`pipelines/mgt-zero-crossings.toml`);
 - Sobel magnitude ≥ f · max (`dev/bench/pipelines/sobel-baseline.toml`);
-- Sobel, thinned (the same with `thin`, through `--set`-free pipeline text);
-- Canny, scikit-image's (σ 1, low 40, high swept) (`dev/bench/pipelines/canny-baseline.toml`).
+- Canny, scikit-image's (σ 1, low 40, high swept) (`dev/bench/pipelines/canny-baseline.toml`);
+- Canny with low = 0.4 · high, high over the same grid: one `mmpipe calibrate` per
+  high value (`--set edges.low=… --set sweep.values=[high]`), since a sweep
+  moves one parameter.
 
 Prints a Markdown table and writes it to WORK/report.md. Needs only the
 Python standard library.
@@ -35,6 +38,7 @@ FLOWS = [
     ("MGT, rule `edges`", "pipelines/mgt.toml", ["--set", "sweep.range={ start = 0.05, stop = 0.95, step = 0.05 }"]),
     ("MGT, thinned", "pipelines/mgt-thin.toml", []),
     ("MGT hysteresis (low 0.3), thinned", "pipelines/mgt-hysteresis.toml", []),
+    ("MGT zero crossings (Laplacian sign, gradient ≥ f · max)", "pipelines/mgt-zero-crossings.toml", []),
     ("Sobel ≥ f · max", "dev/bench/pipelines/sobel-baseline.toml", []),
     ("Canny (skimage's, σ 1, low 40)", "dev/bench/pipelines/canny-baseline.toml", []),
 ]
@@ -107,6 +111,19 @@ def main() -> int:
         oracle = min(score, key=lambda v: score[v]["all"])
         table_rows.append((label, best, score[best], oracle, score[oracle]["all"]))
         print(f"{label}: chosen {best}", file=sys.stderr)
+    # Canny with its two thresholds tied: low = 0.4 high.
+    grid = [40.0 * k for k in range(1, 26)]
+    cal, score = {}, {}
+    for high in grid:
+        extra = ["--set", f"edges.low={0.4 * high}", "--set", f"edges.high={high}", "--set", f"sweep.values=[{high}]"]
+        for half, into in (("calibrate", cal), ("score", score)):
+            groups, res = calibrate(args.mmpipe, "dev/bench/pipelines/canny-baseline.toml", extra, halves[half],
+                                    work, f"canny-tied-{half}")
+            into[str(high)] = next(iter(res.values()))
+    best = min(cal, key=lambda v: cal[v]["all"])
+    oracle = min(score, key=lambda v: score[v]["all"])
+    table_rows.append(("Canny (skimage's, σ 1, low = 0.4 high)", best, score[best], oracle, score[oracle]["all"]))
+    print(f"Canny, tied thresholds: chosen {best}", file=sys.stderr)
     lines.append("| flow | chosen value | " + " | ".join(f"{g}" for g in groups) + " | best on the scoring half |")
     lines.append("|---|---:|" + "---:|" * len(groups) + "---|")
     for label, best, s, oracle, o in table_rows:

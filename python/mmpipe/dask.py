@@ -95,6 +95,14 @@ def halo(op: str, params: Dict[str, Any]) -> Tuple[int, int]:
         return 1, 1
     if op == "sobel":
         return 1, 1
+    if op == "zero_crossings":
+        t = get("threshold")
+        if isinstance(t, dict) and "absolute" in t:
+            return 1, 1
+        raise ValueError(
+            "`zero_crossings` with a threshold relative to the image cannot run chunk by chunk: MGT comes "
+            "from the whole gradient. Give { absolute = v }, or rechunk to one block"
+        )
     if op == "invert":
         return 0, 0
     if op == "threshold":

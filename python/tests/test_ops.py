@@ -43,6 +43,9 @@ IMAGE_CASES = [
     ("sobel", {"image": "u8"}, {}),
     ("sobel", {"image": "f32"}, {"output": "direction"}),
     ("canny", {"image": "u8"}, {"sigma": 1.5, "low": 30, "high": 90}),
+    ("zero_crossings", {"gradient": "f32", "laplacian": "f32signed"}, {"threshold": {"fraction_of_max": 0.4}}),
+    ("threshold", {"image": "f32"}, {"threshold": {"fraction_of_max": 0.7}}),
+    ("hysteresis", {"image": "u16"}, {"low": 0.2, "high": 0.9, "relative": True}),
 ]
 
 
@@ -52,6 +55,8 @@ def make(kind, shape=(37, 45)):
     if kind == "u8sparse":  # below the "u8" noise everywhere: a reconstruction marker
         base = noise(shape, np.uint8)
         return np.where(np.arange(base.size).reshape(shape) % 17 == 0, base, 0).astype(np.uint8)
+    if kind == "f32signed":  # both signs, as a Laplacian
+        return (noise(shape, np.float32, seed=9) - np.float32(127.5)).astype(np.float32)
     if kind == "f32low":  # below the "f32" noise everywhere: a mask for reconstruction by erosion
         return (noise(shape, np.float32) * np.float32(0.5)).astype(np.float32)
     dtype = {"u8": np.uint8, "u16": np.uint16, "f32": np.float32}[kind]

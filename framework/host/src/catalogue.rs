@@ -84,7 +84,7 @@ pub const SHIPPED: &[ShippedPlugin] = &[
     ShippedPlugin {
         name: "segmentation",
         crate_name: "mmpipe-segmentation",
-        operators: &["binarize_symbols", "boundary", "symbol_map"],
+        operators: &["binarize_symbols", "boundary", "symbol_map", "zero_crossings"],
     },
     ShippedPlugin {
         name: "thinning",

@@ -425,10 +425,117 @@ pub fn boundary_row(
     out[w - 1] = pick(here[w - 1], vertical[w - 1].min(horizontal[w - 2]));
 }
 
+params! {
+    /// Parameters of `zero_crossings`.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ZeroCrossingsParams {
+        /// The gradient a crossing must reach: as symbol_map's MGT.
+        pub threshold: Threshold = Threshold::FractionOfMax(0.3),
+    }
+}
+
+/// `zero_crossings`: the edges of the symbol map's own definition — where
+/// the morphological Laplacian changes sign — kept where the gradient is
+/// strong.
+#[derive(Debug, Default)]
+pub struct ZeroCrossings;
+
+impl Operator for ZeroCrossings {
+    type Params = ZeroCrossingsParams;
+
+    fn schema(&self) -> OpSchema {
+        OpSchema::new(
+            "zero_crossings",
+            "Edges where the morphological Laplacian changes sign and the gradient is at least MGT",
+        )
+        .description(
+            "The edge definition the symbol map was made for (Section 4.1): across an edge the \
+             morphological Laplacian (Eq. 5) goes from positive on the dark side to negative on the \
+             bright side. A pixel p is an edge when rho(p) >= MGT and, for its right or lower \
+             neighbour q, Lambda(p) and Lambda(q) have strictly opposite signs (or Lambda(p) = 0 with \
+             opposite non-zero signs on its two sides along that axis) and p is the one of the pair \
+             closer to zero (|Lambda(p)| <= |Lambda(q)|; the other pixel of the pair is marked when it \
+             is closer). Each crossing is thus marked on one pixel, so the edges are one to two pixels \
+             wide, not the two to three of the thresholded gradient. MGT is given as in symbol_map.",
+        )
+        .input(PortSpec::image("gradient", &[PixelFormat::GrayF32]).doc("Morphological gradient rho (Eq. 4)"))
+        .input(
+            PortSpec::image("laplacian", &[PixelFormat::GrayF32])
+                .doc("Morphological Laplacian Lambda (Eq. 5), same size"),
+        )
+        .output(
+            PortSpec::image("image", &[PixelFormat::Gray8])
+                .same_size_as("gradient")
+                .doc("Edges: 255 on them, 0 elsewhere"),
+        )
+        .output(PortSpec::scalar("mgt").doc("The gradient threshold MGT used"))
+    }
+
+    fn run(&self, ctx: &RunContext<'_>, params: &ZeroCrossingsParams) -> Result<(), OpError> {
+        let gradient = gray_f32(ctx, "gradient")?;
+        let laplacian = gray_f32(ctx, "laplacian")?;
+        let (w, h) = (gradient.width(), gradient.height());
+        if (laplacian.width(), laplacian.height()) != (w, h) {
+            return Err(OpError::invalid_input(format!(
+                "gradient is {w}x{h} but laplacian is {}x{}",
+                laplacian.width(),
+                laplacian.height()
+            )));
+        }
+        let mgt = params.threshold.resolve(&gradient);
+        let edges = zero_crossings(&gradient, &laplacian, mgt);
+        let mut out = ctx.alloc_for_overwrite::<u8>("image", w, h)?;
+        for y in 0..h {
+            for (o, &e) in out.row_mut(y).iter_mut().zip(&edges[y * w..(y + 1) * w]) {
+                *o = if e { 255 } else { 0 };
+            }
+        }
+        ctx.set_scalar("mgt", mgt)
+    }
+}
+
+/// The zero crossings of `laplacian` where `gradient >= mgt` (in f64),
+/// row-major (see [`ZeroCrossings`]).
+pub fn zero_crossings(gradient: &ImageView<'_, f32>, laplacian: &ImageView<'_, f32>, mgt: f64) -> Vec<bool> {
+    let (w, h) = (gradient.width(), gradient.height());
+    let mut edge = vec![false; w * h];
+    let lap = |x: usize, y: usize| laplacian.get(x, y);
+    let opposite = |a: f32, b: f32| (a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0);
+    let mut mark = |x: usize, y: usize| edge[y * w + x] = true;
+    for y in 0..h {
+        for x in 0..w {
+            let a = lap(x, y);
+            for (nx, ny) in [(x + 1, y), (x, y + 1)] {
+                if nx >= w || ny >= h {
+                    continue;
+                }
+                let b = lap(nx, ny);
+                if opposite(a, b) {
+                    if a.abs() <= b.abs() {
+                        mark(x, y);
+                    } else {
+                        mark(nx, ny);
+                    }
+                } else if a == 0.0 && nx > x && x > 0 && opposite(lap(x - 1, y), b) {
+                    mark(x, y);
+                } else if a == 0.0 && ny > y && y > 0 && opposite(lap(x, y - 1), b) {
+                    mark(x, y);
+                }
+            }
+        }
+    }
+    for (i, e) in edge.iter_mut().enumerate() {
+        if *e && f64::from(gradient.get(i % w, i / w)) < mgt {
+            *e = false;
+        }
+    }
+    edge
+}
+
 mmpipe_plugin_api::export_plugin! {
     name: "segmentation",
     version: env!("CARGO_PKG_VERSION"),
-    operators: [SymbolMap, BinarizeSymbols, Boundary],
+    operators: [SymbolMap, BinarizeSymbols, Boundary, ZeroCrossings],
     unmangled_entry_unless: "linked",
 }
 

@@ -388,3 +388,53 @@ proptest! {
         prop_assert_eq!(fast.to_bits(), plain.to_bits(), "{:?}", values);
     }
 }
+
+#[test]
+fn zero_crossings_mark_one_pixel_per_sign_change_where_the_gradient_is_strong() {
+    let lap = |v: Vec<f32>| Image::from_vec(v.len(), 1, v);
+    let run = |laplacian: Image<f32>, gradient: Image<f32>, f: f64| {
+        let out = testing::run(
+            &ZeroCrossings,
+            &[("gradient", gradient.into()), ("laplacian", laplacian.into())],
+            &[(
+                "threshold",
+                Value::Table(vec![("fraction_of_max".into(), Value::Float(f))]),
+            )],
+        )
+        .unwrap();
+        out.image("image").as_gray8().unwrap().pixels().to_vec()
+    };
+    let strong = Image::from_vec(6, 1, vec![1.0f32; 6]);
+    // 2, 1 | -1, -2: the crossing is marked on the pixel nearer zero.
+    assert_eq!(
+        run(lap(vec![2.0, 1.0, -3.0, -2.0, -2.0, -2.0]), strong.clone(), 0.5),
+        vec![0, 255, 0, 0, 0, 0]
+    );
+    assert_eq!(
+        run(lap(vec![2.0, 3.0, -1.0, -2.0, -2.0, -2.0]), strong.clone(), 0.5),
+        vec![0, 0, 255, 0, 0, 0]
+    );
+    // An exact zero between opposite signs is the crossing.
+    assert_eq!(
+        run(lap(vec![2.0, 0.0, -2.0, -2.0, -2.0, -2.0]), strong.clone(), 0.5),
+        vec![0, 255, 0, 0, 0, 0]
+    );
+    // A weak gradient there removes it.
+    let weak = Image::from_vec(6, 1, vec![1.0f32, 0.1, 1.0, 1.0, 1.0, 1.0]);
+    assert_eq!(
+        run(lap(vec![2.0, 1.0, -3.0, -2.0, -2.0, -2.0]), weak, 0.5),
+        vec![0; 6]
+    );
+    // Vertical pairs count too.
+    let col = Image::from_vec(1, 3, vec![-1.0f32, 4.0, 5.0]);
+    let out = testing::run(
+        &ZeroCrossings,
+        &[
+            ("gradient", Image::from_vec(1, 3, vec![1.0f32; 3]).into()),
+            ("laplacian", col.into()),
+        ],
+        &[],
+    )
+    .unwrap();
+    assert_eq!(out.image("image").as_gray8().unwrap().pixels(), &[255, 0, 0]);
+}
