@@ -58,3 +58,35 @@ fn evaluate_boundaries_names_what_is_missing() {
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("x.png does not exist"), "{stderr}");
 }
+
+/// `--pipeline`: the maps are made by running a pipeline on each
+/// photograph; a float output is scored divided by its maximum.
+#[test]
+fn evaluate_boundaries_scores_a_pipelines_output() {
+    let Some(shared) = shared("boundaries::evaluate_boundaries_scores_a_pipelines_output") else {
+        return;
+    };
+    let example = shared.join("data/segmentation/bsds_bench_example");
+    let out = temp_dir("bsds-pipeline");
+    let pipeline = crate::support::repo().join("tests/pipelines/edge-strength.toml");
+    let (code, stdout, stderr) = run(mmpipe()
+        .arg("evaluate-boundaries")
+        .arg(&example)
+        .args(["--thresholds", "5", "--node", "gradient", "--json", "--pipeline"])
+        .arg(&pipeline)
+        .arg("--output-dir")
+        .arg(&out));
+    assert_eq!(code, 0, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let ods = json["ods"]["f"].as_f64().unwrap();
+    // A thresholded gradient finds most of these boundaries.
+    assert!(ods > 0.5 && ods < 0.9, "{ods}");
+    assert!(out.join("maps/2018.npy").is_file());
+    let (code, _, stderr) = run(mmpipe()
+        .arg("evaluate-boundaries")
+        .arg(&example)
+        .args(["--node", "nope", "--pipeline"])
+        .arg(&pipeline));
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("no output `nope.image`"), "{stderr}");
+}

@@ -4,8 +4,10 @@
 //! The benchmark is the library `mmpipe_evaluate::boundaries`; this is its
 //! command line: reading the folder's `index.csv` (one row per annotation:
 //! `id`, `boundary`, and `pb` when the folder carries its maps), or the
-//! maps of `--pb DIR` (`<id>.png`), the suite's three result files and a
-//! precision–recall chart in `--output-dir`, and a summary on stdout.
+//! maps of `--pb DIR` (`<id>.png`), or the output of a pipeline run on each
+//! photograph (`--pipeline FILE --node NODE`), the suite's three result
+//! files and a precision–recall chart in `--output-dir`, and a summary on
+//! stdout.
 
 use crate::report;
 use clap::Args;
@@ -40,6 +42,15 @@ pub struct BoundaryArgs {
     /// Print the figures as JSON.
     #[arg(long)]
     json: bool,
+    /// Make the boundary maps with this pipeline: it runs once per image (the index's `image` column given as its input `image`), and the image output named by --node is scored.
+    #[arg(long, value_name = "FILE.toml", conflicts_with = "pb")]
+    pipeline: Option<PathBuf>,
+    /// The pipeline's output to score: NODE or NODE.PORT (gray8 as it is; gray16 and grayf32 divided by their maximum and rounded to 8 bits).
+    #[arg(long, value_name = "NODE[.PORT]", requires = "pipeline")]
+    node: Option<String>,
+    /// Override a parameter of the pipeline: NODE.PARAM=VALUE (VALUE is TOML, or a string).
+    #[arg(long = "set", value_name = "NODE.PARAM=VALUE", requires = "pipeline")]
+    sets: Vec<String>,
 }
 
 /// A path of the index: relative to its folder, or, when nothing is there,
@@ -68,6 +79,10 @@ fn images(args: &BoundaryArgs) -> Result<Vec<BoundaryImage>, String> {
         ));
     };
     let pb_col = col("pb");
+    let image_col = col("image");
+    if args.pipeline.is_some() && image_col.is_none() {
+        return Err(format!("{}: --pipeline needs an `image` column", index.display()));
+    }
     let mut by_id: BTreeMap<String, (Option<PathBuf>, Vec<PathBuf>)> = BTreeMap::new();
     for (n, line) in lines.enumerate() {
         if line.trim().is_empty() {
@@ -84,6 +99,8 @@ fn images(args: &BoundaryArgs) -> Result<Vec<BoundaryImage>, String> {
         let id = field(id_col)?.to_string();
         let gt = resolve(&args.dir, field(gt_col)?);
         let pb = match (&args.pb, pb_col) {
+            // With --pipeline the map is made from the photograph.
+            _ if args.pipeline.is_some() => Some(resolve(&args.dir, field(image_col.unwrap_or(0))?)),
             (Some(dir), _) => Some(dir.join(format!("{id}.png"))),
             (None, Some(c)) => Some(resolve(&args.dir, field(c)?)),
             (None, None) => None,
@@ -115,6 +132,115 @@ fn images(args: &BoundaryArgs) -> Result<Vec<BoundaryImage>, String> {
     }
     if out.is_empty() {
         return Err(format!("{} lists no annotation", index.display()));
+    }
+    Ok(out)
+}
+
+/// A 2-D gray8 array as a NumPy `.npy` file (version 1.0), which the `load`
+/// operator reads.
+fn npy_u8(width: usize, height: usize, pixels: &[u8]) -> Vec<u8> {
+    let mut header = format!("{{'descr': '|u1', 'fortran_order': False, 'shape': ({height}, {width}), }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(pixels);
+    out
+}
+
+/// Runs `pipeline` on each image (its `pb` path is the photograph) and
+/// writes the output `node[.port]` as an 8-bit map into `dir`, returning the
+/// images with their maps in place of the photographs.
+fn pipeline_maps(
+    args: &BoundaryArgs,
+    pipeline: &Path,
+    images: Vec<BoundaryImage>,
+    dir: &Path,
+    registry: &Registry,
+    rt: &Runtime,
+    color: bool,
+) -> Result<Vec<BoundaryImage>, ExitCode> {
+    let Some(target) = args.node.as_deref() else {
+        return Err(report::usage_error(
+            "--pipeline needs --node NODE[.PORT]: the output to score",
+        ));
+    };
+    let (node, port) = target.split_once('.').unwrap_or((target, "image"));
+    if let Err(e) = std::fs::create_dir_all(dir) {
+        eprintln!("error: cannot create {}: {e}", dir.display());
+        return Err(ExitCode::from(crate::EXIT_RUN_FAILED));
+    }
+    let mut out = Vec::with_capacity(images.len());
+    for image in images {
+        let options = mmpipe_host::LoadOptions {
+            sets: args.sets.clone(),
+            inputs: vec![format!("image={}", image.pb.display())],
+            ..Default::default()
+        };
+        let checked = mmpipe_host::load_file(pipeline, &options, registry);
+        let Some(graph) = &checked.graph else {
+            eprint!(
+                "{}",
+                mmpipe_host::diagnostic::render(&checked.problems, &checked.sources, color)
+            );
+            return Err(report::invalid(&checked.problems));
+        };
+        let result = rt.run(graph).map_err(|errors| report::run_failed(&errors))?;
+        let Some(data) = result
+            .results
+            .iter()
+            .find(|(n, p, _)| n == node && p == port)
+            .map(|(_, _, d)| d)
+        else {
+            return Err(report::usage_error(&format!(
+                "{}: the run has no output `{node}.{port}` (name an image output of a node with --node)",
+                pipeline.display()
+            )));
+        };
+        let mmpipe_host::Data::Image(img) = data else {
+            return Err(report::usage_error(&format!("`{node}.{port}` is not an image")));
+        };
+        let view = img.view();
+        let (w, h) = (view.width(), view.height());
+        let values: Vec<f64> = match &view {
+            mmpipe_plugin_api::AnyImage::Gray8(v) => {
+                v.rows().flat_map(|r| r.iter().map(|&p| f64::from(p))).collect()
+            }
+            mmpipe_plugin_api::AnyImage::Gray16(v) => {
+                v.rows().flat_map(|r| r.iter().map(|&p| f64::from(p))).collect()
+            }
+            mmpipe_plugin_api::AnyImage::GrayF32(v) => {
+                v.rows().flat_map(|r| r.iter().map(|&p| f64::from(p))).collect()
+            }
+        };
+        let pixels: Vec<u8> = if matches!(view, mmpipe_plugin_api::AnyImage::Gray8(_)) {
+            values.iter().map(|&v| v as u8).collect()
+        } else {
+            let max = values
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, f64::max);
+            values
+                .iter()
+                .map(|&v| {
+                    if max > 0.0 && v.is_finite() {
+                        (v / max * 255.0).round().clamp(0.0, 255.0) as u8
+                    } else {
+                        0
+                    }
+                })
+                .collect()
+        };
+        let path = dir.join(format!("{}.npy", image.id));
+        if let Err(e) = mmpipe_host::atomic::write_atomic(&path, &npy_u8(w, h, &pixels)) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return Err(ExitCode::from(crate::EXIT_RUN_FAILED));
+        }
+        out.push(BoundaryImage { pb: path, ..image });
     }
     Ok(out)
 }
@@ -210,6 +336,22 @@ pub fn evaluate_boundaries(
     let images = match images(args) {
         Ok(i) => i,
         Err(e) => return report::usage_error(&e),
+    };
+    let images = match &args.pipeline {
+        None => images,
+        Some(pipeline) => {
+            let dir = args
+                .output_dir
+                .clone()
+                .unwrap_or_else(|| {
+                    std::env::temp_dir().join(format!("mmpipe-boundaries-{}", std::process::id()))
+                })
+                .join("maps");
+            match pipeline_maps(args, pipeline, images, &dir, registry, rt, color) {
+                Ok(i) => i,
+                Err(code) => return code,
+            }
+        }
     };
     let settings = BoundarySettings {
         thresholds: args.thresholds as usize,

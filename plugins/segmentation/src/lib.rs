@@ -516,10 +516,16 @@ pub fn zero_crossings(gradient: &ImageView<'_, f32>, laplacian: &ImageView<'_, f
                     } else {
                         mark(nx, ny);
                     }
-                } else if a == 0.0 && nx > x && x > 0 && opposite(lap(x - 1, y), b) {
-                    mark(x, y);
-                } else if a == 0.0 && ny > y && y > 0 && opposite(lap(x, y - 1), b) {
-                    mark(x, y);
+                } else if a == 0.0 {
+                    // An exact zero between opposite signs along this axis.
+                    let before = if nx > x {
+                        (x > 0).then(|| lap(x - 1, y))
+                    } else {
+                        (y > 0).then(|| lap(x, y - 1))
+                    };
+                    if before.is_some_and(|c| opposite(c, b)) {
+                        mark(x, y);
+                    }
                 }
             }
         }
