@@ -12,7 +12,10 @@ fn plugins_lists_each_shipped_library_with_its_abi_and_operators() {
         ("morphology", "erode, dilate, opening, closing, tophat, blackhat, gradient, laplacian"),
         ("distance", "distance_transform, delta_p"),
         ("pointwise", "threshold, invert, combine"),
-        ("segmentation", "symbol_map, binarize_symbols, boundary"),
+        ("segmentation", "symbol_map, binarize_symbols, boundary, zero_crossings"),
+        ("geodesic", "reconstruct, fill_holes, hysteresis, h_maxima, h_minima"),
+        ("thinning", "thin, skeletonize"),
+        ("edges", "sobel, canny"),
         ("planning", "landmap, hill_climb, weighted_planner, astar, warp_perspective, load_map, load_occupancy, scenario, render_path, render_3d, save_path"),
         ("synth", "scene, room"),
     ] {
