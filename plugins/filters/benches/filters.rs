@@ -1,10 +1,13 @@
 //! Kernel timings on a deterministic 4096 × 4096 image, one thread (the
 //! SDK's serial band driver; the host's pool adds threads on top): `gaussian`
-//! at σ = 1, 2, 5 for 8-bit and float images, `variance` with 3 × 3 and
+//! at σ = 1, 2, 5 for 8-bit images (the `f32` kernel as `u8`, the
+//! fixed-point one the operator uses for 8-bit output as `u8_fixed`) and
+//! float images, `variance` with 3 × 3 and
 //! 15 × 15 windows. The peer comparison (OpenCV and others, at every thread
 //! count) lives in `dev/bench/run-peers.sh`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use mmpipe_filters::fixed::{self, FixedKernel};
 use mmpipe_filters::kernels::{self, Border};
 use mmpipe_filters::variance;
 use mmpipe_plugin_api::parallel::Serial;
@@ -51,6 +54,13 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 kernels::separable(&Serial, img8.view(), w, Border::Reflect101, &mut out8.view_mut())
                     .unwrap();
+                black_box(out8.pixels()[0])
+            })
+        });
+        let kernel = FixedKernel::new(&weights).expect("a fixed-point kernel");
+        g.bench_with_input(BenchmarkId::new("u8_fixed", sigma), &kernel, |b, k| {
+            b.iter(|| {
+                fixed::separable(&Serial, img8.view(), k, Border::Reflect101, &mut out8.view_mut()).unwrap();
                 black_box(out8.pixels()[0])
             })
         });

@@ -24,10 +24,10 @@
 //! to `f32`; both passes accumulate in `f32` in a fixed order per pixel, so
 //! results never depend on the thread count. This keeps `f32` output within
 //! about 1e-5 of scipy.ndimage on 8-bit data, far inside SPEC.md's 5e-4, and
-//! integer outputs are the rounded `f32` result. (There is no 16-bit
-//! fixed-point path for 8-bit images: quantized weights and truncated
-//! products would add up to a few tenths of a grey level of error, to buy
-//! conversion work that the row-by-row form already keeps small.)
+//! integer outputs are the rounded `f32` result. One case leaves this
+//! module: 8-bit images smoothed into 8-bit images go through the
+//! fixed-point kernel of [`crate::fixed`], which proves its ±1 bound per
+//! kernel and hands back here the kernels it cannot prove it for.
 
 use crate::isa::{madd, multiversion, Isa};
 use mmpipe_plugin_api::parallel::{for_each_band, Parallel};

@@ -9,14 +9,18 @@
 //! scipy.ndimage and OpenCV: a sampled Gaussian normalized to sum 1, radius
 //! `floor(truncate·σ + 0.5)`, applied separably with `reflect101` borders by
 //! default. This file is the operator glue; the kernels live in [`kernels`]
-//! and [`variance`], and both are measured against OpenCV
+//! (`f32` arithmetic), [`fixed`] (8-bit to 8-bit in 16-bit fixed point) and
+//! [`variance`], and all are measured against OpenCV
 //! (`dev/bench/run-peers.sh`), which is why their inner loops are
-//! compiled for AVX2 as well ([`isa`], the crate's `unsafe`, with the
-//! float-to-integer conversion of every output pixel in [`kernels`]). Rows
+//! compiled for AVX2 as well ([`isa`], the float-to-integer conversion in
+//! [`kernels`] and the intrinsics of [`fixed`], the
+//! crate's `unsafe`). Rows
 //! are cut into bands by the SDK's safe
 //! [`for_each_band`](mmpipe_plugin_api::parallel::for_each_band).
 #![deny(unsafe_code)]
 
+#[allow(unsafe_code)]
+pub mod fixed;
 #[allow(unsafe_code)]
 pub mod isa;
 pub mod kernels;
@@ -140,6 +144,9 @@ impl Operator for Gaussian {
                  Weights are computed in f64 and the sums in f32, so grayf32 output agrees with \
                  scipy.ndimage.gaussian_filter (mode 'mirror' for reflect101, same truncate) \
                  within 5e-4 and integer output, rounded to nearest and saturated, within 1. \
+                 gray8 to gray8 (with a border other than constant) runs in 16-bit fixed point \
+                 instead, for every kernel whose worst-case error it can prove below one grey \
+                 level before rounding (radius up to 48: sigma 16 at truncate 3), so it too is within 1. \
                  One pass over the input and one over the output (no intermediate image); \
                  results do not depend on the thread count. \
                  Kernels wider than the image are fine: mirroring repeats as often as needed.",
@@ -162,6 +169,15 @@ impl Operator for Gaussian {
         let input = ctx.image("image")?;
         let output = params.output.resolve(input.format());
         match input {
+            AnyImage::Gray8(src) if output == PixelFormat::Gray8 && fixed::supports(border) => {
+                match fixed::FixedKernel::new(&weights) {
+                    Some(kernel) => {
+                        let mut out = ctx.alloc_for_overwrite::<u8>("image", src.width(), src.height())?;
+                        fixed::separable(ctx, src, &kernel, border, &mut out)
+                    }
+                    None => smooth(ctx, src, &weights, border, output),
+                }
+            }
             AnyImage::Gray8(src) => smooth(ctx, src, &weights, border, output),
             AnyImage::Gray16(src) => smooth(ctx, src, &weights, border, output),
             AnyImage::GrayF32(src) => smooth(ctx, src, &weights, border, output),
