@@ -331,7 +331,7 @@ proptest! {
 
     #[test]
     fn issue_18_the_row_kernel_gives_the_reference_boundary(
-        w in 1usize..40,
+        w in 1usize..300,
         h in 1usize..12,
         eight in any::<bool>(),
         density in 1u64..6,
@@ -349,6 +349,11 @@ proptest! {
         for y in 0..h {
             boundary_row(&mask.view(), y, eight, &mut scratch, &mut row);
             prop_assert_eq!(&row[..], &reference[y * w..(y + 1) * w], "row {}", y);
+            // The baseline build too, on a CPU where the operator runs the
+            // AVX2 one.
+            row.fill(7);
+            super::boundary_row_in(&mask.view(), y, eight, &mut scratch, &mut row);
+            prop_assert_eq!(&row[..], &reference[y * w..(y + 1) * w], "row {} (baseline)", y);
         }
     }
 
