@@ -137,9 +137,42 @@ pub fn supports(border: Border) -> bool {
     !matches!(border, Border::Constant(_))
 }
 
+/// The scratch of one thread, reused from band to band.
+#[derive(Default)]
+struct Scratch {
+    /// The intermediate (vertically filtered, border-extended) line.
+    line: Vec<i16>,
+    /// The ring of source rows (see [`RING_MIN_ROWS`]).
+    ring: Vec<u8>,
+}
+
 thread_local! {
-    /// The intermediate line of each thread, reused from row to row.
-    static LINE: RefCell<Vec<i16>> = const { RefCell::new(Vec::new()) };
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// Kernels of more rows than this read their source rows from a ring of
+/// copies instead of the image. The `2r + 1` rows of a vertical window are
+/// one image row apart, and when the row length is a multiple of 4 KiB (a
+/// 4096-wide image) they all fall into the same L1 set: with more rows than
+/// the cache has ways (8 or 12), the lines the hardware prefetches for the
+/// next block are evicted before they are used. In the ring, rows are
+/// [`ring_stride`] apart, an odd number of cache lines, so they spread over
+/// the sets. Each source row is copied once per band (and the
+/// `2r` rows before a band's first row once more), so the copy costs about
+/// one read of the image. Measured at 4096², one thread, best of six runs
+/// each: σ = 5 took 37.5 ms reading the image and 26.7 ms with the ring;
+/// σ = 2 (13 rows) 13.9 and 13.6 ms.
+const RING_MIN_ROWS: usize = 8;
+
+/// Output rows per band when the source rows come from the ring: longer
+/// bands refill the ring's `2r` leading rows less often.
+const RING_BAND_ROWS: usize = 64;
+
+/// Bytes between the rows of the ring: `w` rounded up to an odd number of
+/// cache lines, so that consecutive rows start in different L1 sets and
+/// the rows of a window go round all of them.
+fn ring_stride(w: usize) -> usize {
+    (w.div_ceil(64) | 1) * 64
 }
 
 /// Separable Gaussian of an 8-bit image into an 8-bit image, in fixed
@@ -180,14 +213,44 @@ pub fn separable_with<P: Parallel + ?Sized>(
     }
     let q = kernel.half();
     let r = kernel.radius();
-    for_each_band(par, dst, BAND_ROWS, |y0, out| {
-        LINE.with(|cell| {
-            let line = &mut *cell.borrow_mut();
+    let taps = 2 * r + 1;
+    let use_ring = taps > RING_MIN_ROWS;
+    let band_rows = if use_ring { RING_BAND_ROWS } else { BAND_ROWS };
+    let stride = ring_stride(w);
+    let source = |v: isize| src.row(border.index(v, h).expect("a border that maps into the image"));
+    for_each_band(par, dst, band_rows, |y0, out| {
+        SCRATCH.with(|cell| {
+            let Scratch { line, ring } = &mut *cell.borrow_mut();
             line.resize(w + 2 * r, 0);
+            if use_ring {
+                ring.resize(taps * stride, 0);
+            }
+            // Row `v` of the (unreflected) source lives in slot `v mod
+            // taps` of the ring.
+            let slot = |v: isize| v.rem_euclid(taps as isize) as usize * stride;
+            let put = |ring: &mut [u8], v: isize| {
+                let at = slot(v);
+                ring[at..at + w].copy_from_slice(source(v));
+            };
+            if use_ring {
+                for v in y0 as isize - r as isize..y0 as isize + r as isize {
+                    put(ring, v);
+                }
+            }
             for i in 0..out.height() {
                 let y = (y0 + i) as isize;
-                let at =
-                    |k: isize| src.row(border.index(y + k, h).expect("a border that maps into the image"));
+                if use_ring {
+                    put(ring, y + r as isize);
+                }
+                let ring: &[u8] = ring;
+                let at = |k: isize| {
+                    if use_ring {
+                        let from = slot(y + k);
+                        &ring[from..from + w]
+                    } else {
+                        source(y + k)
+                    }
+                };
                 // rows[0] is the centre, rows[2k − 1] and rows[2k] the
                 // rows at −k and +k.
                 let mut rows: [&[u8]; 2 * MAX_RADIUS + 1] = [&[]; 2 * MAX_RADIUS + 1];
@@ -196,7 +259,7 @@ pub fn separable_with<P: Parallel + ?Sized>(
                     rows[2 * k - 1] = at(-(k as isize));
                     rows[2 * k] = at(k as isize);
                 }
-                let rows = &rows[..2 * r + 1];
+                let rows = &rows[..taps];
                 vertical(isa, rows, q, &mut line[r..r + w]);
                 extend(line, r, border);
                 horizontal(isa, line, q, out.row_mut(i));
