@@ -343,6 +343,37 @@ mod avx2 {
     use super::{MAX_RADIUS, MID_SHIFT, OUT_SHIFT};
     use std::arch::x86_64::*;
 
+    /// Calls `$f::<R>($args)` with the radius `$r` as the constant `R` for
+    /// the radii of σ up to about 2.5 (whose tap loops are then unrolled:
+    /// at σ = 1 the loop's own bookkeeping was a visible share of the
+    /// horizontal pass), and `$f::<0>` (any radius) otherwise.
+    macro_rules! specialized {
+        ($r:expr, $f:ident, $($arg:expr),*) => {
+            match $r {
+                1 => $f::<1>($($arg),*),
+                2 => $f::<2>($($arg),*),
+                3 => $f::<3>($($arg),*),
+                4 => $f::<4>($($arg),*),
+                5 => $f::<5>($($arg),*),
+                6 => $f::<6>($($arg),*),
+                7 => $f::<7>($($arg),*),
+                8 => $f::<8>($($arg),*),
+                _ => $f::<0>($($arg),*),
+            }
+        };
+    }
+
+    /// The radius: `R` when it is set (a compile-time constant), else `r`.
+    #[inline(always)]
+    fn radius<const R: usize>(r: usize) -> usize {
+        if R == 0 {
+            r
+        } else {
+            assert_eq!(r, R, "specialized for another radius");
+            R
+        }
+    }
+
     /// Two 16-bit weights in each 32-bit lane: `lo` for the even, `hi` for
     /// the odd 16-bit element.
     #[inline]
@@ -419,12 +450,13 @@ mod avx2 {
     /// As [`vertical_term`] for `x + 16·G` and every tap `m <= r`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn vertical_block<const G: usize>(
+    unsafe fn vertical_block<const G: usize, const R: usize>(
         rows: &[*const u8],
         weights: &[__m256i],
         r: usize,
         x: usize,
     ) -> [__m256i; G] {
+        let r = radius::<R>(r);
         let round = _mm256_set1_epi32(1 << (MID_SHIFT - 1));
         let mut sums = [(round, round); G];
         // SAFETY: the terms' reads are the caller's guarantee.
@@ -467,8 +499,16 @@ mod avx2 {
     /// `out.len()` long and there are `2·q.len() − 1` of them.
     #[target_feature(enable = "avx2")]
     pub fn vertical(rows: &[&[u8]], q: &[i16], out: &mut [i16]) -> usize {
+        specialized!(q.len() - 1, vertical_with, rows, q, out)
+    }
+
+    /// [`vertical`] for radius `R` known at compile time (all its loops
+    /// unrolled), or for any radius when `R = 0`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn vertical_with<const R: usize>(rows: &[&[u8]], q: &[i16], out: &mut [i16]) -> usize {
         let w = out.len();
-        let r = q.len() - 1;
+        let r = radius::<R>(q.len() - 1);
         assert!(r <= MAX_RADIUS && rows.len() == 2 * r + 1 && rows.iter().all(|row| row.len() >= w));
         let mut ptrs = [std::ptr::null::<u8>(); 2 * MAX_RADIUS + 1];
         for (p, row) in ptrs.iter_mut().zip(rows) {
@@ -489,7 +529,7 @@ mod avx2 {
         for (b, dst) in out[..wide].chunks_exact_mut(16 * GROUPS).enumerate() {
             // SAFETY: `16·GROUPS·(b + 1) <= w`, and every row holds `w`
             // bytes (asserted above).
-            let v = unsafe { vertical_block::<GROUPS>(&ptrs, &weights, r, 16 * GROUPS * b) };
+            let v = unsafe { vertical_block::<GROUPS, R>(&ptrs, &weights, r, 16 * GROUPS * b) };
             for (d, v) in dst.chunks_exact_mut(16).zip(v) {
                 store(d, v);
             }
@@ -497,7 +537,7 @@ mod avx2 {
         let blocks = w / 16;
         for (b, dst) in out.chunks_exact_mut(16).enumerate().take(blocks).skip(wide / 16) {
             // SAFETY: as above, with `16·(b + 1) <= w`.
-            let [v] = unsafe { vertical_block::<1>(&ptrs, &weights, r, 16 * b) };
+            let [v] = unsafe { vertical_block::<1, R>(&ptrs, &weights, r, 16 * b) };
             store(dst, v);
         }
         16 * blocks
@@ -508,7 +548,15 @@ mod avx2 {
     /// `line.len() == out.len() + 2r`.
     #[target_feature(enable = "avx2")]
     pub fn horizontal(line: &[i16], q: &[i16], out: &mut [u8]) -> usize {
-        let r = q.len() - 1;
+        specialized!(q.len() - 1, horizontal_with, line, q, out)
+    }
+
+    /// [`horizontal`] for radius `R` known at compile time, or for any
+    /// radius when `R = 0`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn horizontal_with<const R: usize>(line: &[i16], q: &[i16], out: &mut [u8]) -> usize {
+        let r = radius::<R>(q.len() - 1);
         assert!(r <= MAX_RADIUS && line.len() == out.len() + 2 * r);
         let weights: [__m256i; MAX_RADIUS / 2 + 1] = std::array::from_fn(|m| {
             pair(
