@@ -29,6 +29,7 @@ import statistics
 import subprocess
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -97,8 +98,6 @@ def main():
             if t == 1:
                 copy = python_ms(lambda: np.copyto(copy_dst, image), args.repeat)
             else:
-                from concurrent.futures import ThreadPoolExecutor
-
                 bands = np.array_split(np.arange(SIZE), t)
                 with ThreadPoolExecutor(t) as pool:
 

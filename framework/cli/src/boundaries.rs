@@ -236,10 +236,8 @@ fn pipeline_maps(
                 .collect()
         };
         let path = dir.join(format!("{}.npy", image.id));
-        if let Err(e) = mmpipe_host::atomic::write_atomic(&path, &npy_u8(w, h, &pixels)) {
-            eprintln!("error: cannot write {}: {e}", path.display());
-            return Err(ExitCode::from(crate::EXIT_RUN_FAILED));
-        }
+        // Quiet: these are inputs of the evaluation, not its report.
+        report::write_output(&path, &npy_u8(w, h, &pixels), true)?;
         out.push(BoundaryImage { pb: path, ..image });
     }
     Ok(out)
@@ -309,17 +307,6 @@ pub fn pr_svg(report: &BoundaryReport) -> String {
         margin + size / 2.0
     );
     s
-}
-
-fn write(path: &Path, bytes: &[u8], quiet: bool) -> Result<(), ExitCode> {
-    if let Err(e) = mmpipe_host::atomic::write_atomic(path, bytes) {
-        eprintln!("error: cannot write {}: {e}", path.display());
-        return Err(ExitCode::from(crate::EXIT_RUN_FAILED));
-    }
-    if !quiet {
-        eprintln!("wrote {}", report::display_path(path));
-    }
-    Ok(())
 }
 
 /// Runs `mmpipe evaluate-boundaries`.
@@ -394,7 +381,7 @@ pub fn evaluate_boundaries(
             ("eval_bdry_img.txt", report.eval_bdry_img()),
             ("pr.svg", pr_svg(&report)),
         ] {
-            if let Err(code) = write(&dir.join(name), text.as_bytes(), quiet) {
+            if let Err(code) = report::write_output(&dir.join(name), text.as_bytes(), quiet) {
                 return code;
             }
         }

@@ -136,11 +136,9 @@ pub fn calibrate(args: &CalibrateArgs, registry: &Registry, rt: &Runtime, color:
     }
     for (ext, text) in [("csv", &mmpipe_report::calibration::csv(&found)), ("md", &md)] {
         let path = out_dir.join(format!("{}.{ext}", args.table));
-        if let Err(e) = mmpipe_host::atomic::write_atomic(&path, text.as_bytes()) {
-            eprintln!("error: cannot write {}: {e}", path.display());
-            return ExitCode::from(crate::EXIT_RUN_FAILED);
+        if let Err(code) = report::write_output(&path, text.as_bytes(), false) {
+            return code;
         }
-        eprintln!("wrote {}", report::display_path(&path));
     }
     print!("{md}");
     println!(

@@ -11,7 +11,7 @@ use crate::report;
 use clap::Args;
 use mmpipe_evaluate::{EvalError, EvalProgress, Planner, Settings, DEFAULT_PER_MAP};
 use mmpipe_host::{Registry, Runtime};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Arguments of `mmpipe evaluate`.
@@ -126,18 +126,6 @@ impl EvaluateArgs {
     }
 }
 
-/// Writes `text` to `path` atomically, saying so unless `quiet`.
-fn write(path: &Path, text: &str, quiet: bool) -> Result<(), ExitCode> {
-    if let Err(e) = mmpipe_host::atomic::write_atomic(path, text.as_bytes()) {
-        eprintln!("error: cannot write {}: {e}", path.display());
-        return Err(ExitCode::from(crate::EXIT_RUN_FAILED));
-    }
-    if !quiet {
-        eprintln!("wrote {}", report::display_path(path));
-    }
-    Ok(())
-}
-
 /// Runs `mmpipe evaluate`.
 pub fn evaluate(
     args: &EvaluateArgs,
@@ -184,12 +172,12 @@ pub fn evaluate(
     };
     let md = evaluation.markdown();
     if let Some(path) = &args.csv {
-        if let Err(code) = write(path, &evaluation.csv(), quiet) {
+        if let Err(code) = report::write_output(path, evaluation.csv().as_bytes(), quiet) {
             return code;
         }
     }
     if let Some(path) = &args.output {
-        if let Err(code) = write(path, &md, quiet) {
+        if let Err(code) = report::write_output(path, md.as_bytes(), quiet) {
             return code;
         }
     }

@@ -19,6 +19,20 @@ pub fn display_path(path: &Path) -> String {
         .unwrap_or_else(|| path.display().to_string())
 }
 
+/// Writes `bytes` to `path` atomically (never a half-written file), saying
+/// so unless `quiet`; on failure, says why and gives the run-failed exit
+/// code.
+pub fn write_output(path: &Path, bytes: &[u8], quiet: bool) -> Result<(), ExitCode> {
+    if let Err(e) = mmpipe_host::atomic::write_atomic(path, bytes) {
+        eprintln!("error: cannot write {}: {e}", path.display());
+        return Err(ExitCode::from(EXIT_RUN_FAILED));
+    }
+    if !quiet {
+        eprintln!("wrote {}", display_path(path));
+    }
+    Ok(())
+}
+
 /// Ends a command whose pipeline did not validate.
 pub fn invalid(problems: &[Problem]) -> ExitCode {
     let errors = problems.iter().filter(|p| !p.warning).count();

@@ -54,65 +54,48 @@ pub trait Level: Copy + PartialOrd + Send + Sync + std::fmt::Debug + 'static {
     fn to_f64(self) -> f64;
 }
 
-impl Level for u8 {
-    const LOWEST: Self = 0;
-    const HIGHEST: Self = u8::MAX;
-    #[inline]
-    fn flip(self) -> Self {
-        u8::MAX - self
-    }
-    fn is_nan(self) -> bool {
-        false
-    }
-    fn to_f64(self) -> f64 {
-        f64::from(self)
-    }
+/// `Level` for unsigned integers: flipping is `MAX − v`, nothing is NaN.
+macro_rules! unsigned_level {
+    ($($t:ty),*) => {$(
+        impl Level for $t {
+            const LOWEST: Self = 0;
+            const HIGHEST: Self = <$t>::MAX;
+            #[inline]
+            fn flip(self) -> Self {
+                <$t>::MAX - self
+            }
+            fn is_nan(self) -> bool {
+                false
+            }
+            fn to_f64(self) -> f64 {
+                f64::from(self)
+            }
+        }
+    )*};
 }
 
-impl Level for u16 {
-    const LOWEST: Self = 0;
-    const HIGHEST: Self = u16::MAX;
-    #[inline]
-    fn flip(self) -> Self {
-        u16::MAX - self
-    }
-    fn is_nan(self) -> bool {
-        false
-    }
-    fn to_f64(self) -> f64 {
-        f64::from(self)
-    }
+/// `Level` for floats: ±∞ are the extremes and flipping is negation.
+macro_rules! float_level {
+    ($($t:ident),*) => {$(
+        impl Level for $t {
+            const LOWEST: Self = $t::NEG_INFINITY;
+            const HIGHEST: Self = $t::INFINITY;
+            #[inline]
+            fn flip(self) -> Self {
+                -self
+            }
+            fn is_nan(self) -> bool {
+                $t::is_nan(self)
+            }
+            fn to_f64(self) -> f64 {
+                f64::from(self)
+            }
+        }
+    )*};
 }
 
-impl Level for f32 {
-    const LOWEST: Self = f32::NEG_INFINITY;
-    const HIGHEST: Self = f32::INFINITY;
-    #[inline]
-    fn flip(self) -> Self {
-        -self
-    }
-    fn is_nan(self) -> bool {
-        f32::is_nan(self)
-    }
-    fn to_f64(self) -> f64 {
-        f64::from(self)
-    }
-}
-
-impl Level for f64 {
-    const LOWEST: Self = f64::NEG_INFINITY;
-    const HIGHEST: Self = f64::INFINITY;
-    #[inline]
-    fn flip(self) -> Self {
-        -self
-    }
-    fn is_nan(self) -> bool {
-        f64::is_nan(self)
-    }
-    fn to_f64(self) -> f64 {
-        self
-    }
-}
+unsigned_level!(u8, u16);
+float_level!(f32, f64);
 
 /// Which reconstruction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

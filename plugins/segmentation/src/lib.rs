@@ -137,6 +137,23 @@ fn gray_f32<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, f32>, 
     }
 }
 
+/// The `gradient` and `laplacian` inputs (`grayf32`, the same size).
+fn gradient_and_laplacian<'a>(
+    ctx: &RunContext<'a>,
+) -> Result<(ImageView<'a, f32>, ImageView<'a, f32>), OpError> {
+    let gradient = gray_f32(ctx, "gradient")?;
+    let laplacian = gray_f32(ctx, "laplacian")?;
+    let (w, h) = (gradient.width(), gradient.height());
+    if (laplacian.width(), laplacian.height()) != (w, h) {
+        return Err(OpError::invalid_input(format!(
+            "gradient is {w}x{h} but laplacian is {}x{}",
+            laplacian.width(),
+            laplacian.height()
+        )));
+    }
+    Ok((gradient, laplacian))
+}
+
 fn gray8<'a>(ctx: &RunContext<'a>, port: &str) -> Result<ImageView<'a, u8>, OpError> {
     match ctx.image(port)? {
         AnyImage::Gray8(v) => Ok(v),
@@ -179,16 +196,8 @@ impl Operator for SymbolMap {
     }
 
     fn run(&self, ctx: &RunContext<'_>, params: &SymbolMapParams) -> Result<(), OpError> {
-        let gradient = gray_f32(ctx, "gradient")?;
-        let laplacian = gray_f32(ctx, "laplacian")?;
+        let (gradient, laplacian) = gradient_and_laplacian(ctx)?;
         let (w, h) = (gradient.width(), gradient.height());
-        if (laplacian.width(), laplacian.height()) != (w, h) {
-            return Err(OpError::invalid_input(format!(
-                "gradient is {w}x{h} but laplacian is {}x{}",
-                laplacian.width(),
-                laplacian.height()
-            )));
-        }
         let mgt = params.threshold.resolve(&gradient);
         let threshold = f32_ceil(mgt);
         let mut map = ctx.alloc_for_overwrite::<u8>("image", w, h)?;
@@ -539,16 +548,8 @@ impl Operator for ZeroCrossings {
     }
 
     fn run(&self, ctx: &RunContext<'_>, params: &ZeroCrossingsParams) -> Result<(), OpError> {
-        let gradient = gray_f32(ctx, "gradient")?;
-        let laplacian = gray_f32(ctx, "laplacian")?;
+        let (gradient, laplacian) = gradient_and_laplacian(ctx)?;
         let (w, h) = (gradient.width(), gradient.height());
-        if (laplacian.width(), laplacian.height()) != (w, h) {
-            return Err(OpError::invalid_input(format!(
-                "gradient is {w}x{h} but laplacian is {}x{}",
-                laplacian.width(),
-                laplacian.height()
-            )));
-        }
         let mgt = params.threshold.resolve(&gradient);
         let edges = zero_crossings(&gradient, &laplacian, mgt);
         let mut out = ctx.alloc_for_overwrite::<u8>("image", w, h)?;

@@ -28,7 +28,7 @@
 //! brute-force relaxation; `scen_tests` to the Moving AI optimal lengths.
 
 use super::{Node, Planner};
-use crate::grid::{octile, SQRT_2};
+use crate::grid::{octile, MOVES, SQRT_2};
 use std::cmp::Reverse;
 
 impl Planner {
@@ -113,16 +113,6 @@ impl Planner {
             .push(Reverse(Node::new(octile(xy(s), goal_p), 0.0, s as u32)));
         // The directions a node expands, by the direction it was reached
         // in; the start expands all eight, in row-major order.
-        const ALL: [(isize, isize); 8] = [
-            (-1, -1),
-            (0, -1),
-            (1, -1),
-            (-1, 0),
-            (1, 0),
-            (-1, 1),
-            (0, 1),
-            (1, 1),
-        ];
         let mut dirs: Vec<(isize, isize)> = Vec::with_capacity(8);
         while let Some(Reverse(node)) = self.heap.pop() {
             let p = node.idx();
@@ -137,7 +127,7 @@ impl Planner {
             let (px, py) = xy(p);
             dirs.clear();
             if p == s {
-                dirs.extend_from_slice(&ALL);
+                dirs.extend(MOVES.iter().map(|&(dx, dy)| (dx as isize, dy as isize)));
             } else {
                 let (qx, qy) = xy(self.parent[p] as usize);
                 let dx = (px as isize - qx as isize).signum();
